@@ -1,0 +1,1 @@
+# owned by the estimator work; see DESIGN.md section 2

@@ -1,0 +1,1 @@
+# owned by the frontend work; see DESIGN.md section 2

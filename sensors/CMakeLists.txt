@@ -1,0 +1,1 @@
+# owned by the sensors work; see DESIGN.md section 2

@@ -1,0 +1,1 @@
+# owned by the solver work; see DESIGN.md section 2

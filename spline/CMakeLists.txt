@@ -1,0 +1,3 @@
+trail_add_library(trail_spline
+  SOURCES so3.cpp spline.cpp residuals.cpp
+  DEPS Eigen3::Eigen)
