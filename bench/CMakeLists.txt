@@ -1,0 +1,6 @@
+find_package(benchmark REQUIRED)
+foreach(sub spline solver sensors frontend estimator)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()
