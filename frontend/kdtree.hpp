@@ -1,0 +1,34 @@
+#pragma once
+// A small k-nearest-neighbour adaptor over nanoflann (kept out of public headers).
+// Build once over a fixed point set; const queries are thread-safe.
+#include <Eigen/Core>
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+namespace trail::frontend {
+
+class KdTree3f {
+ public:
+  /// Builds a static kd-tree over `points` (copied). Cost ~0.2 us per point.
+  explicit KdTree3f(std::vector<Eigen::Vector3f> points);
+  ~KdTree3f();
+  KdTree3f(KdTree3f&&) noexcept;
+  KdTree3f& operator=(KdTree3f&&) noexcept;
+  KdTree3f(const KdTree3f&) = delete;
+  KdTree3f& operator=(const KdTree3f&) = delete;
+
+  std::size_t size() const;
+  const std::vector<Eigen::Vector3f>& points() const;
+
+  /// The min(k, size()) nearest points to `query`, nearest first: indices into points()
+  /// and squared distances [m^2]. Returns the number found. Thread-safe.
+  std::size_t knn(const Eigen::Vector3f& query, std::size_t k, std::vector<std::size_t>* indices,
+                  std::vector<float>* sq_dists) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace trail::frontend

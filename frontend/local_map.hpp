@@ -1,0 +1,85 @@
+#pragma once
+// Local map for point-to-plane association (DESIGN.md section 5 steps 7 and 9).
+//
+// Design (see bench/README.md "Frontend" for the measurements): a voxel hash of cells of
+// edge cell_m (default 1 m = the association radius), each holding at most
+// max_points_per_cell world points at least min_point_spacing_m apart (the map's voxel
+// downsampling). k-nearest-neighbour search visits only the cells that intersect the
+// query ball, so it is exact within max_dist and O(1) in the map size; inserting and
+// cropping are O(points inserted) / O(cells). No map-sized kd-tree is ever rebuilt.
+//
+// Thread-safety: const member functions may run concurrently; insert/crop must not run
+// concurrently with anything else.
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace trail::frontend {
+
+struct LocalMapOptions {
+  double cell_m = 1.0;                 ///< [m] hash cell edge
+  std::size_t max_points_per_cell = 20;  ///< bound per cell
+  double min_point_spacing_m = 0.2;    ///< [m] a new point closer than this to a stored one is dropped
+  double radius_m = 80.0;              ///< [m] cells whose centre is farther from the robot are removed
+  std::size_t knn = 5;                 ///< neighbours of a plane fit
+  double max_knn_dist_m = 1.0;         ///< [m] the k-th neighbour must be this close
+  double max_plane_dist_m = 0.1;       ///< [m] max |n^T (m_i - q)| of the fit
+  double min_in_plane_ratio = 0.01;    ///< l_mid / l_max of the fit covariance (rejects lines)
+
+  bool isValid(std::string* why = nullptr) const;
+};
+
+/// A plane for the residual r_L = n_W^T (x_W - q_W).
+struct PlaneMatch {
+  Eigen::Vector3d n_W = Eigen::Vector3d::UnitZ();  ///< unit normal (world)
+  Eigen::Vector3d q_W = Eigen::Vector3d::Zero();   ///< point on the plane: the neighbours' centroid
+};
+
+class LocalMap {
+ public:
+  explicit LocalMap(const LocalMapOptions& options = {});
+
+  const LocalMapOptions& options() const { return options_; }
+  std::size_t size() const { return num_points_; }   ///< stored points
+  std::size_t numCells() const { return cells_.size(); }
+  bool empty() const { return num_points_ == 0; }
+  void clear();
+
+  /// Adds deskewed world points (downsampled on insert), then removes cells farther than
+  /// radius_m from position_W (the robot). Returns the number of points actually stored.
+  std::size_t insert(const std::vector<Eigen::Vector3d>& p_W, const Eigen::Vector3d& position_W);
+  /// Removes every cell whose centre is farther than radius_m from position_W.
+  void cropAround(const Eigen::Vector3d& position_W);
+
+  /// Up to k stored points within max_dist_m of query, nearest first (exact). Returns count.
+  std::size_t knn(const Eigen::Vector3d& query_W, std::size_t k, double max_dist_m,
+                  std::vector<Eigen::Vector3d>* neighbors, std::vector<double>* sq_dists) const;
+
+  /// Plane association of one point: k = options().knn nearest, the k-th within
+  /// max_knn_dist_m, PCA plane with max |n^T(m_i - q)| <= max_plane_dist_m; else none.
+  std::optional<PlaneMatch> associate(const Eigen::Vector3d& x_W) const;
+  /// associate() for a batch (serial; callers may split the batch across threads).
+  std::vector<std::optional<PlaneMatch>> associate(const std::vector<Eigen::Vector3d>& x_W) const;
+
+  /// All stored points (copy; for tests, visualisation).
+  std::vector<Eigen::Vector3d> points() const;
+
+ private:
+  struct Cell {
+    std::vector<Eigen::Vector3f> points;
+  };
+  using Key = std::uint64_t;
+  Key keyOf(const Eigen::Vector3d& p) const;
+  Eigen::Vector3i cellIndex(const Eigen::Vector3d& p) const;
+  static Key pack(const Eigen::Vector3i& c);
+
+  LocalMapOptions options_;
+  std::unordered_map<Key, Cell> cells_;
+  std::size_t num_points_ = 0;
+};
+
+}  // namespace trail::frontend

@@ -1,0 +1,46 @@
+#pragma once
+// LiDAR preprocessing (DESIGN.md section 5): range crop, voxel downsampling, point cap.
+// Plain functions over plain data. Every output point is one of the input points (never
+// an average), so each keeps its own timestamp for the estimator's deskew.
+#include <Eigen/Core>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "sensors/types.hpp"
+
+namespace trail::frontend {
+
+struct PreprocessOptions {
+  double min_range_m = 0.5;    ///< [m] drop points closer than this (robot body, rain)
+  double max_range_m = 100.0;  ///< [m] drop points farther than this
+  double voxel_m = 0.2;        ///< [m] voxel edge of the downsampling grid; <= 0 disables
+  std::size_t max_points = 0;  ///< cap after downsampling (uniform stride); 0 = no cap
+
+  bool isValid(std::string* why = nullptr) const;
+};
+
+/// Keep points with min_range_m <= |p_L| <= max_range_m and finite coordinates; order kept.
+std::vector<sensors::LidarPoint> cropRange(const std::vector<sensors::LidarPoint>& points,
+                                           double min_range_m, double max_range_m);
+
+/// Indices (ascending) of one representative per occupied voxel of edge voxel_m: the point
+/// nearest to the voxel's centroid. Non-finite points are skipped. voxel_m <= 0 keeps all.
+std::vector<std::size_t> voxelSelect(const std::vector<Eigen::Vector3f>& points, double voxel_m);
+std::vector<std::size_t> voxelSelect(const std::vector<Eigen::Vector3d>& points, double voxel_m);
+
+/// voxelSelect applied to scan points (timestamps and intensities preserved).
+std::vector<sensors::LidarPoint> voxelDownsample(const std::vector<sensors::LidarPoint>& points,
+                                                 double voxel_m);
+std::vector<Eigen::Vector3d> voxelDownsample(const std::vector<Eigen::Vector3d>& points,
+                                             double voxel_m);
+
+/// Deterministic uniform-stride selection of at most max_points points (0 = keep all).
+std::vector<sensors::LidarPoint> capPoints(const std::vector<sensors::LidarPoint>& points,
+                                           std::size_t max_points);
+
+/// cropRange -> voxelDownsample -> capPoints.
+std::vector<sensors::LidarPoint> preprocess(const std::vector<sensors::LidarPoint>& points,
+                                            const PreprocessOptions& options);
+
+}  // namespace trail::frontend
