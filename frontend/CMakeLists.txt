@@ -1,1 +1,13 @@
-# owned by the frontend work; see DESIGN.md section 2
+# trail_frontend: LiDAR preprocessing, scan normals and degeneracy diagnosis, radar
+# filtering and ego-velocity, alpha/gamma weighting, local map and plane association.
+# Only sensors/types.hpp (header-only) is used from sensors/; nanoflann stays private.
+trail_add_library(trail_frontend
+  SOURCES
+    preprocess.cpp
+    kdtree.cpp
+    normals.cpp
+    weighting.cpp
+    radar_filter.cpp
+    local_map.cpp
+  DEPS Eigen3::Eigen
+  PRIVATE_DEPS nanoflann::nanoflann)

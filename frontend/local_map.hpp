@@ -18,6 +18,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "frontend/voxel_key.hpp"
+
 namespace trail::frontend {
 
 struct LocalMapOptions {
@@ -70,15 +72,15 @@ class LocalMap {
 
  private:
   struct Cell {
+    Eigen::Vector3i index = Eigen::Vector3i::Zero();  ///< integer cell coordinates
     std::vector<Eigen::Vector3f> points;
   };
   using Key = std::uint64_t;
-  Key keyOf(const Eigen::Vector3d& p) const;
   Eigen::Vector3i cellIndex(const Eigen::Vector3d& p) const;
   static Key pack(const Eigen::Vector3i& c);
 
   LocalMapOptions options_;
-  std::unordered_map<Key, Cell> cells_;
+  std::unordered_map<Key, Cell, detail::VoxelHash> cells_;
   std::size_t num_points_ = 0;
 };
 

@@ -1,0 +1,191 @@
+#include "frontend/local_map.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include "frontend/voxel_key.hpp"
+
+namespace trail::frontend {
+
+namespace {
+constexpr std::size_t kMaxK = 64;
+
+/// Sorted (ascending) fixed-capacity top-k buffer.
+struct TopK {
+  std::size_t k = 0, n = 0;
+  std::array<float, kMaxK> d2{};
+  std::array<const Eigen::Vector3f*, kMaxK> p{};
+  float worst(float max_d2) const { return n < k ? max_d2 : d2[n - 1]; }
+  void push(float dist2, const Eigen::Vector3f* pt) {
+    std::size_t i = n < k ? n++ : n - 1;
+    while (i > 0 && d2[i - 1] > dist2) {
+      d2[i] = d2[i - 1];
+      p[i] = p[i - 1];
+      --i;
+    }
+    d2[i] = dist2;
+    p[i] = pt;
+  }
+};
+}  // namespace
+
+bool LocalMapOptions::isValid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(cell_m > 0.0)) return fail("cell_m must be > 0");
+  if (max_points_per_cell == 0) return fail("max_points_per_cell must be > 0");
+  if (!(min_point_spacing_m >= 0.0 && min_point_spacing_m < cell_m)) return fail("min_point_spacing_m in [0, cell_m)");
+  if (!(radius_m > 0.0)) return fail("radius_m must be > 0");
+  if (knn < 3 || knn > kMaxK) return fail("knn must be in [3, 64]");
+  if (!(max_knn_dist_m > 0.0)) return fail("max_knn_dist_m must be > 0");
+  if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
+  return true;
+}
+
+LocalMap::LocalMap(const LocalMapOptions& options) : options_(options) {}
+
+void LocalMap::clear() {
+  cells_.clear();
+  num_points_ = 0;
+}
+
+Eigen::Vector3i LocalMap::cellIndex(const Eigen::Vector3d& p) const {
+  return (p / options_.cell_m).array().floor().cast<int>();
+}
+LocalMap::Key LocalMap::pack(const Eigen::Vector3i& c) { return detail::packVoxel(c.x(), c.y(), c.z()); }
+
+std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eigen::Vector3d& position_W) {
+  std::size_t added = 0;
+  const float min_d2 = static_cast<float>(options_.min_point_spacing_m * options_.min_point_spacing_m);
+  for (const auto& p : p_W) {
+    if (!p.allFinite()) continue;
+    const Eigen::Vector3i ci = cellIndex(p);
+    Cell& cell = cells_[pack(ci)];
+    cell.index = ci;
+    if (cell.points.size() >= options_.max_points_per_cell) continue;
+    const Eigen::Vector3f pf = p.cast<float>();
+    bool crowded = false;
+    for (const auto& m : cell.points)
+      if ((m - pf).squaredNorm() < min_d2) {
+        crowded = true;
+        break;
+      }
+    if (crowded) continue;
+    if (cell.points.empty()) cell.points.reserve(options_.max_points_per_cell);
+    cell.points.push_back(pf);
+    ++added;
+  }
+  num_points_ += added;
+  cropAround(position_W);
+  return added;
+}
+
+void LocalMap::cropAround(const Eigen::Vector3d& position_W) {
+  const double r2 = options_.radius_m * options_.radius_m;
+  for (auto it = cells_.begin(); it != cells_.end();) {
+    const Eigen::Vector3d centre = (it->second.index.cast<double>().array() + 0.5).matrix() * options_.cell_m;
+    const bool erase = it->second.points.empty() || (centre - position_W).squaredNorm() > r2;
+    if (erase) {
+      num_points_ -= it->second.points.size();
+      it = cells_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+namespace {
+
+template <typename CellMap>
+void searchCells(const CellMap& cells, double cell_m, const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
+  const Eigen::Vector3f qf = q.cast<float>();
+  const float max_d2 = static_cast<float>(max_dist_m * max_dist_m);
+  const Eigen::Vector3i c0 = (q / cell_m).array().floor().cast<int>();
+  const int r = std::max(1, static_cast<int>(std::ceil(max_dist_m / cell_m)));
+  // Offsets of q inside its cell, for the ball-box test of neighbouring cells.
+  const Eigen::Vector3d lo = q - c0.cast<double>() * cell_m;  // in [0, cell_m)
+  auto axisGap = [&](int d, int axis) {
+    if (d == 0) return 0.0;
+    return d > 0 ? (d * cell_m - lo(axis)) : (lo(axis) - (d + 1) * cell_m);
+  };
+  for (int dx = -r; dx <= r; ++dx) {
+    const double gx = axisGap(dx, 0), gx2 = gx * gx;
+    if (gx2 > max_d2) continue;
+    for (int dy = -r; dy <= r; ++dy) {
+      const double gy = axisGap(dy, 1), gxy2 = gx2 + gy * gy;
+      if (gxy2 > max_d2) continue;
+      for (int dz = -r; dz <= r; ++dz) {
+        const double gz = axisGap(dz, 2), g2 = gxy2 + gz * gz;
+        if (g2 > top->worst(max_d2)) continue;
+        const auto it = cells.find(detail::packVoxel(c0.x() + dx, c0.y() + dy, c0.z() + dz));
+        if (it == cells.end()) continue;
+        for (const auto& m : it->second.points) {
+          const float d2 = (m - qf).squaredNorm();
+          if (d2 <= top->worst(max_d2) && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, &m);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+std::size_t LocalMap::knn(const Eigen::Vector3d& query_W, std::size_t k, double max_dist_m,
+                          std::vector<Eigen::Vector3d>* neighbors, std::vector<double>* sq_dists) const {
+  TopK top;
+  top.k = std::min(k, kMaxK);
+  if (neighbors) neighbors->clear();
+  if (sq_dists) sq_dists->clear();
+  if (top.k == 0 || !query_W.allFinite()) return 0;
+  searchCells(cells_, options_.cell_m, query_W, max_dist_m, &top);
+  for (std::size_t i = 0; i < top.n; ++i) {
+    if (neighbors) neighbors->push_back(top.p[i]->cast<double>());
+    if (sq_dists) sq_dists->push_back(top.d2[i]);
+  }
+  return top.n;
+}
+
+std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const {
+  if (!x_W.allFinite()) return std::nullopt;
+  TopK top;
+  top.k = options_.knn;
+  searchCells(cells_, options_.cell_m, x_W, options_.max_knn_dist_m, &top);
+  if (top.n < top.k) return std::nullopt;  // fewer than k points within max_knn_dist_m
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < top.n; ++i) c += top.p[i]->cast<double>();
+  c /= double(top.n);
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < top.n; ++i) {
+    const Eigen::Vector3d e = top.p[i]->cast<double>() - c;
+    C.noalias() += e * e.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(C);
+  const Eigen::Vector3d ev = es.eigenvalues();
+  if (!(ev(2) > 0.0) || ev(1) < options_.min_in_plane_ratio * ev(2)) return std::nullopt;
+  const Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+  for (std::size_t i = 0; i < top.n; ++i)
+    if (std::abs(n.dot(top.p[i]->cast<double>() - c)) > options_.max_plane_dist_m) return std::nullopt;
+  return PlaneMatch{n, c};
+}
+
+std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W) const {
+  std::vector<std::optional<PlaneMatch>> out(x_W.size());
+  for (std::size_t i = 0; i < x_W.size(); ++i) out[i] = associate(x_W[i]);
+  return out;
+}
+
+std::vector<Eigen::Vector3d> LocalMap::points() const {
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(num_points_);
+  for (const auto& kv : cells_)
+    for (const auto& m : kv.second.points) out.push_back(m.cast<double>());
+  return out;
+}
+
+}  // namespace trail::frontend

@@ -1,0 +1,125 @@
+#include "frontend/normals.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "frontend/kdtree.hpp"
+#include "frontend/preprocess.hpp"
+
+namespace trail::frontend {
+
+bool NormalOptions::isValid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(sample_voxel_m > 0.0)) return fail("sample_voxel_m must be > 0");
+  if (k < 3) return fail("k must be >= 3");
+  if (!(max_neighbor_dist_m > 0.0)) return fail("max_neighbor_dist_m must be > 0");
+  if (!(max_curvature > 0.0 && max_curvature <= 1.0 / 3.0)) return fail("max_curvature in (0, 1/3]");
+  if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
+  if (!(min_in_plane_ratio >= 0.0 && min_in_plane_ratio <= 1.0)) return fail("min_in_plane_ratio in [0, 1]");
+  return true;
+}
+
+bool DegeneracyOptions::isValid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(tau > 0.0 && tau < 1.0)) return fail("tau must be in (0, 1)");
+  if (!(sphericity_floor > 0.0)) return fail("sphericity_floor must be > 0");
+  return true;
+}
+
+ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const NormalOptions& options) {
+  ScanNormals out;
+  std::vector<Eigen::Vector3f> finite;
+  finite.reserve(p_L.size());
+  for (const auto& p : p_L)
+    if (p.allFinite()) finite.push_back(p);
+  if (finite.size() < options.k) return out;
+  const std::vector<std::size_t> samples = voxelSelect(finite, options.sample_voxel_m);
+  const KdTree3f tree(std::move(finite));
+  const auto& pts = tree.points();
+  out.candidates = samples.size();
+  out.normals.reserve(samples.size());
+  out.points.reserve(samples.size());
+
+  std::vector<std::size_t> idx;
+  std::vector<float> d2;
+  const float max_d2 = static_cast<float>(options.max_neighbor_dist_m * options.max_neighbor_dist_m);
+  for (std::size_t s : samples) {
+    if (tree.knn(pts[s], options.k, &idx, &d2) < options.k) continue;
+    if (d2.back() > max_d2) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (std::size_t i : idx) c += pts[i].cast<double>();
+    c /= double(idx.size());
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    for (std::size_t i : idx) {
+      const Eigen::Vector3d e = pts[i].cast<double>() - c;
+      C.noalias() += e * e.transpose();
+    }
+    C /= double(idx.size());
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(C);  // ascending eigenvalues
+    const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+    const double tr = ev.sum();
+    if (!(tr > 0.0)) continue;
+    if (ev(0) / tr > options.max_curvature) continue;
+    if (ev(1) < options.min_in_plane_ratio * ev(2)) continue;
+    Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+    double max_dist = 0.0;
+    for (std::size_t i : idx) max_dist = std::max(max_dist, std::abs(n.dot(pts[i].cast<double>() - c)));
+    if (max_dist > options.max_plane_dist_m) continue;
+    const Eigen::Vector3d p = pts[s].cast<double>();
+    if (n.dot(p) > 0.0) n = -n;  // towards the sensor at the origin
+    out.normals.push_back(n);
+    out.points.push_back(p);
+  }
+  return out;
+}
+
+ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3d>& p_L, const NormalOptions& options) {
+  std::vector<Eigen::Vector3f> f(p_L.size());
+  for (std::size_t i = 0; i < p_L.size(); ++i) f[i] = p_L[i].cast<float>();
+  return estimateScanNormals(f, options);
+}
+
+double sphericity(const Eigen::Vector3d& lambda_desc) {
+  const Eigen::Vector3d l = lambda_desc.cwiseMax(0.0);
+  const double mean = l.sum() / 3.0;
+  if (!(mean > 0.0)) return 0.0;
+  // Eq. (gamma-schedule): geometric over arithmetic mean of the eigenvalues.
+  return std::min(1.0, std::cbrt(l(0) * l(1) * l(2)) / mean);
+}
+
+Degeneracy diagnoseDegeneracy(const std::vector<Eigen::Vector3d>& normals_L, const DegeneracyOptions& options) {
+  Degeneracy out;
+  out.U_d.resize(3, 0);
+  out.num_normals = normals_L.size();
+  for (const auto& n : normals_L) out.N.noalias() += n * n.transpose();  // Eq. (normal-matrix)
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(out.N);
+  // Descending order: lambda(0) = l1 >= lambda(1) = l2 >= lambda(2) = l3.
+  for (int k = 0; k < 3; ++k) {
+    out.lambda(k) = es.eigenvalues()(2 - k);
+    out.V.col(k) = es.eigenvectors().col(2 - k);
+  }
+  const double l1 = out.lambda(0);
+  if (normals_L.size() < options.min_normals || !(l1 > 0.0)) return out;  // no LiDAR geometry
+  out.valid = true;
+  // Eq. (Ud-definition); k = 1 never qualifies (l1 > tau l1), so d <= 2.
+  std::vector<int> weak;
+  for (int k = 1; k < 3; ++k)
+    if (out.lambda(k) <= options.tau * l1) weak.push_back(k);
+  out.d = static_cast<int>(weak.size());
+  out.U_d.resize(3, out.d);
+  for (int i = 0; i < out.d; ++i) out.U_d.col(i) = out.V.col(weak[static_cast<std::size_t>(i)]);
+  out.sphericity = sphericity(out.lambda);
+  out.gamma_raw = 1.0 / std::max(out.sphericity, options.sphericity_floor);
+  return out;
+}
+
+}  // namespace trail::frontend
