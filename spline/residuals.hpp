@@ -52,5 +52,10 @@ inline Eigen::Vector3d bias_random_walk_residual(const Eigen::Vector3d& b_k,
                                                  const Eigen::Vector3d& b_km1) {
   return b_k - b_km1;
 }
+/// d r_b / d b_k = +I, d r_b / d b_{k-1} = -I (either pointer may be null).
+inline void bias_random_walk_jacobian(Eigen::Matrix3d* J_bk, Eigen::Matrix3d* J_bkm1) {
+  if (J_bk) J_bk->setIdentity();
+  if (J_bkm1) *J_bkm1 = -Eigen::Matrix3d::Identity();
+}
 
 }  // namespace trail::spline
