@@ -1,0 +1,8 @@
+trail_add_test(test_frontend
+  SOURCES
+    test_preprocess.cpp
+    test_normals.cpp
+    test_weighting.cpp
+    test_radar_filter.cpp
+    test_local_map.cpp
+  LIBS trail_frontend)

@@ -1,0 +1,175 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <random>
+#include <thread>
+
+#include "frontend/kdtree.hpp"
+#include "frontend/local_map.hpp"
+#include "synthetic.hpp"
+
+using namespace trail::frontend;
+namespace syn = trail::frontend::testing;
+
+namespace {
+std::vector<double> bruteSqDists(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vector3d& q, std::size_t k,
+                                 double max_d) {
+  std::vector<double> d;
+  for (const auto& p : pts) {
+    const double d2 = (p - q).squaredNorm();
+    if (d2 <= max_d * max_d) d.push_back(d2);
+  }
+  std::sort(d.begin(), d.end());
+  if (d.size() > k) d.resize(k);
+  return d;
+}
+}  // namespace
+
+TEST_CASE("KdTree3f kNN agrees with brute force", "[frontend][map]") {
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<float> U(-5.0f, 5.0f);
+  std::vector<Eigen::Vector3f> pts(3000);
+  for (auto& p : pts) p = Eigen::Vector3f(U(rng), U(rng), U(rng));
+  const KdTree3f tree(pts);
+  REQUIRE(tree.size() == pts.size());
+  std::vector<std::size_t> idx;
+  std::vector<float> d2;
+  for (int t = 0; t < 200; ++t) {
+    const Eigen::Vector3f q(U(rng), U(rng), U(rng));
+    REQUIRE(tree.knn(q, 8, &idx, &d2) == 8);
+    std::vector<float> brute;
+    for (const auto& p : pts) brute.push_back((p - q).squaredNorm());
+    std::sort(brute.begin(), brute.end());
+    for (int i = 0; i < 8; ++i) {
+      CHECK(d2[i] == Approx(brute[i]).margin(1e-6));
+      CHECK((pts[idx[i]] - q).squaredNorm() == Approx(d2[i]).margin(1e-6));
+    }
+  }
+  CHECK(tree.knn(Eigen::Vector3f::Zero(), 5000, &idx, &d2) == pts.size());
+}
+
+TEST_CASE("LocalMap kNN is exact within the search radius (vs brute force)", "[frontend][map]") {
+  LocalMapOptions o;
+  o.min_point_spacing_m = 0.0;
+  o.max_points_per_cell = 100000;
+  o.radius_m = 1000.0;
+  LocalMap map(o);
+  std::mt19937_64 rng(22);
+  std::uniform_real_distribution<double> U(-4.0, 4.0);
+  std::vector<Eigen::Vector3d> pts(5000);
+  for (auto& p : pts) p = Eigen::Vector3d(U(rng), U(rng), U(rng));
+  REQUIRE(map.insert(pts, Eigen::Vector3d::Zero()) == pts.size());
+  CHECK(map.size() == pts.size());
+  std::vector<Eigen::Vector3d> nb;
+  std::vector<double> d2;
+  for (double max_d : {0.3, 1.0, 2.5}) {
+    for (int t = 0; t < 100; ++t) {
+      const Eigen::Vector3d q(U(rng), U(rng), U(rng));
+      const auto brute = bruteSqDists(pts, q, 7, max_d);
+      REQUIRE(map.knn(q, 7, max_d, &nb, &d2) == brute.size());
+      for (std::size_t i = 0; i < brute.size(); ++i) {
+        CHECK(d2[i] == Approx(brute[i]).margin(1e-5));
+        CHECK((nb[i] - q).squaredNorm() == Approx(brute[i]).margin(1e-4));
+      }
+    }
+  }
+}
+
+TEST_CASE("LocalMap downsamples on insert: spacing and per-cell bound", "[frontend][map]") {
+  LocalMapOptions o;
+  o.max_points_per_cell = 10;
+  o.min_point_spacing_m = 0.2;
+  LocalMap map(o);
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> U(0.0, 0.999);
+  std::vector<Eigen::Vector3d> pts(2000);
+  for (auto& p : pts) p = Eigen::Vector3d(U(rng), U(rng), U(rng));  // all in one cell
+  map.insert(pts, Eigen::Vector3d::Zero());
+  CHECK(map.numCells() == 1);
+  CHECK(map.size() == 10);
+  const auto stored = map.points();
+  for (std::size_t i = 0; i < stored.size(); ++i)
+    for (std::size_t j = i + 1; j < stored.size(); ++j) CHECK((stored[i] - stored[j]).norm() >= 0.2 - 1e-6);
+}
+
+TEST_CASE("plane association on a synthetic plane", "[frontend][map]") {
+  LocalMap map;
+  std::mt19937_64 rng(24);
+  const Eigen::Vector3d n_true = Eigen::Vector3d(0.3, -0.2, 1.0).normalized();
+  const Eigen::Vector3d a = n_true.unitOrthogonal(), b = n_true.cross(a);
+  std::vector<Eigen::Vector3d> plane;
+  syn::addPatch(&plane, Eigen::Vector3d(0, 0, 2) - 10 * a - 10 * b, 20 * a, 20 * b, 40000, 0.005, rng);
+  map.insert(plane, Eigen::Vector3d::Zero());
+  REQUIRE(map.size() > 1000);
+
+  std::vector<Eigen::Vector3d> queries;
+  std::uniform_real_distribution<double> U(-8.0, 8.0);
+  for (int i = 0; i < 200; ++i) queries.push_back(Eigen::Vector3d(0, 0, 2) + U(rng) * a + U(rng) * b + 0.05 * n_true);
+  const auto matches = map.associate(queries);
+  REQUIRE(matches.size() == queries.size());
+  std::size_t ok = 0;
+  for (std::size_t i = 0; i < queries.size(); ++i) {
+    if (!matches[i]) continue;
+    ++ok;
+    CHECK(matches[i]->n_W.norm() == Approx(1.0));
+    CHECK(std::abs(matches[i]->n_W.dot(n_true)) > 0.99);
+    CHECK(std::abs(matches[i]->n_W.dot(queries[i] - matches[i]->q_W)) == Approx(0.05).margin(0.02));
+  }
+  CHECK(ok >= 195);
+
+  // Far from the plane: the 5th neighbour is beyond 1 m.
+  CHECK_FALSE(map.associate(Eigen::Vector3d(0, 0, 2) + 3.0 * n_true).has_value());
+
+  // Concurrent const queries give the same answers as serial ones.
+  std::vector<std::optional<PlaneMatch>> par(queries.size());
+  std::thread t1([&] {
+    for (std::size_t i = 0; i < queries.size(); i += 2) par[i] = map.associate(queries[i]);
+  });
+  std::thread t2([&] {
+    for (std::size_t i = 1; i < queries.size(); i += 2) par[i] = map.associate(queries[i]);
+  });
+  t1.join();
+  t2.join();
+  for (std::size_t i = 0; i < queries.size(); ++i) {
+    REQUIRE(par[i].has_value() == matches[i].has_value());
+    if (par[i]) CHECK(par[i]->n_W == matches[i]->n_W);
+  }
+}
+
+TEST_CASE("plane association rejects non-planar and line neighbourhoods", "[frontend][map]") {
+  LocalMap map;
+  map.insert({{0, 0, 0}, {0.5, 0, 0}, {0, 0.5, 0}, {0, 0, 0.5}, {0.5, 0.5, 0.5}, {0.5, 0, 0.5}},
+             Eigen::Vector3d::Zero());
+  CHECK_FALSE(map.associate(Eigen::Vector3d(0.25, 0.25, 0.25)).has_value());
+
+  LocalMap line;
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i < 20; ++i) pts.emplace_back(0.25 * i, 0, 0);
+  line.insert(pts, Eigen::Vector3d::Zero());
+  CHECK_FALSE(line.associate(Eigen::Vector3d(2.0, 0.05, 0)).has_value());
+
+  LocalMap sparse;  // only 4 points: fewer than k = 5
+  sparse.insert({{0, 0, 0}, {0.3, 0, 0}, {0, 0.3, 0}, {0.3, 0.3, 0}}, Eigen::Vector3d::Zero());
+  CHECK_FALSE(sparse.associate(Eigen::Vector3d(0.15, 0.15, 0.01)).has_value());
+}
+
+TEST_CASE("bounded map radius removes far cells", "[frontend][map]") {
+  LocalMapOptions o;
+  o.radius_m = 50.0;
+  LocalMap map(o);
+  std::mt19937_64 rng(25);
+  map.insert(syn::groundPlane(5000, 5.0, rng), Eigen::Vector3d::Zero());
+  const std::size_t near_origin = map.size();
+  REQUIRE(near_origin > 0);
+  std::vector<Eigen::Vector3d> far = syn::groundPlane(5000, 5.0, rng);
+  for (auto& p : far) p.x() += 100.0;
+  map.insert(far, Eigen::Vector3d(100.0, 0.0, 0.0));  // robot moved 100 m: origin cells out of range
+  for (const auto& p : map.points()) CHECK(p.x() > 40.0);
+  std::vector<Eigen::Vector3d> nb;
+  std::vector<double> d2;
+  CHECK(map.knn(Eigen::Vector3d(0, 0, -1), 5, 1.0, &nb, &d2) == 0);
+  CHECK(map.knn(Eigen::Vector3d(100, 0, -1), 5, 1.0, &nb, &d2) == 5);
+  map.cropAround(Eigen::Vector3d(1000, 0, 0));
+  CHECK(map.empty());
+  CHECK(map.numCells() == 0);
+}

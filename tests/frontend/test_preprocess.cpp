@@ -1,0 +1,90 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <set>
+#include <tuple>
+
+#include "frontend/preprocess.hpp"
+
+using namespace trail::frontend;
+using trail::sensors::LidarPoint;
+
+namespace {
+std::tuple<long, long, long> voxelOf(const Eigen::Vector3f& p, double v) {
+  return {static_cast<long>(std::floor(p.x() / v)), static_cast<long>(std::floor(p.y() / v)),
+          static_cast<long>(std::floor(p.z() / v))};
+}
+std::vector<LidarPoint> randomScan(int n, std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> U(-10.0f, 10.0f);
+  std::vector<LidarPoint> s(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    s[i].p_L = Eigen::Vector3f(U(rng), U(rng), U(rng) * 0.2f);
+    s[i].t = 100.0 + 1e-5 * i;
+    s[i].intensity = float(i);
+  }
+  return s;
+}
+}  // namespace
+
+TEST_CASE("cropRange keeps points within [min, max] range and drops non-finite ones", "[frontend][preprocess]") {
+  std::vector<LidarPoint> s(5);
+  s[0].p_L = {0.2f, 0, 0};
+  s[1].p_L = {1.0f, 0, 0};
+  s[2].p_L = {0, 50.0f, 0};
+  s[3].p_L = {0, 0, 150.0f};
+  s[4].p_L = {std::numeric_limits<float>::quiet_NaN(), 0, 0};
+  const auto out = cropRange(s, 0.5, 100.0);
+  REQUIRE(out.size() == 2);
+  CHECK(out[0].p_L.x() == 1.0f);
+  CHECK(out[1].p_L.y() == 50.0f);
+}
+
+TEST_CASE("voxelDownsample: one input point per occupied voxel, nearest the centroid", "[frontend][preprocess]") {
+  std::mt19937_64 rng(7);
+  const auto scan = randomScan(20000, rng);
+  const double v = 0.5;
+  const auto out = voxelDownsample(scan, v);
+
+  std::set<std::tuple<long, long, long>> in_vox, out_vox;
+  for (const auto& p : scan) in_vox.insert(voxelOf(p.p_L, v));
+  for (const auto& p : out) out_vox.insert(voxelOf(p.p_L, v));
+  CHECK(out.size() == in_vox.size());   // every occupied voxel represented ...
+  CHECK(out_vox.size() == out.size());  // ... exactly once
+  // Every output point is an input point with its own timestamp / intensity.
+  for (const auto& p : out) {
+    const auto& src = scan[static_cast<std::size_t>(p.intensity)];
+    CHECK(src.p_L == p.p_L);
+    CHECK(src.t == p.t);
+  }
+  // Downsampling again at the same voxel size changes nothing.
+  CHECK(voxelDownsample(out, v).size() == out.size());
+
+  // The representative is the member nearest to the voxel centroid.
+  std::vector<Eigen::Vector3d> cell = {{0.1, 0.1, 0.1}, {0.4, 0.4, 0.4}, {0.3, 0.3, 0.3}, {0.2, 0.2, 0.2}};
+  const auto sel = voxelSelect(cell, 0.5);  // centroid (0.25, 0.25, 0.25): tie 0.2 vs 0.3 -> first
+  REQUIRE(sel.size() == 1);
+  CHECK((sel[0] == 2 || sel[0] == 3));
+}
+
+TEST_CASE("capPoints and preprocess bound the point count deterministically", "[frontend][preprocess]") {
+  std::mt19937_64 rng(3);
+  const auto scan = randomScan(5000, rng);
+  CHECK(capPoints(scan, 0).size() == scan.size());
+  const auto c = capPoints(scan, 1000);
+  REQUIRE(c.size() == 1000);
+  CHECK(c.front().t == scan.front().t);
+  PreprocessOptions o;
+  o.voxel_m = 0.3;
+  o.max_points = 700;
+  REQUIRE(o.isValid());
+  const auto p = preprocess(scan, o);
+  CHECK(p.size() == 700);
+  CHECK(preprocess(scan, o).front().t == p.front().t);
+  PreprocessOptions bad;
+  bad.max_range_m = 0.1;
+  std::string why;
+  CHECK_FALSE(bad.isValid(&why));
+  CHECK_FALSE(why.empty());
+}
