@@ -1,0 +1,229 @@
+#include "solver/linear_solver.hpp"
+
+#include <cholmod.h>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace trail::solver {
+
+int BlockSparseSymmetric::find(int i, int j) const {
+  if (i > j) std::swap(i, j);
+  const auto first = row_block.begin() + col_start[j];
+  const auto last = row_block.begin() + col_start[j + 1];
+  const auto it = std::lower_bound(first, last, i);
+  return (it != last && *it == i) ? static_cast<int>(it - row_block.begin()) : -1;
+}
+
+void BlockSparseSymmetric::set_pattern(int n, std::vector<std::pair<int, int>> pairs) {
+  num_blocks = n;
+  for (auto& p : pairs)
+    if (p.first > p.second) std::swap(p.first, p.second);
+  for (int j = 0; j < n; ++j) pairs.emplace_back(j, j);
+  // Sort by column, then row: the diagonal ends up last in its column.
+  std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
+    return a.second != b.second ? a.second < b.second : a.first < b.first;
+  });
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  col_start.assign(n + 1, 0);
+  row_block.resize(pairs.size());
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    row_block[k] = pairs[k].first;
+    ++col_start[pairs[k].second + 1];
+  }
+  for (int j = 0; j < n; ++j) col_start[j + 1] += col_start[j];
+  values.assign(9 * pairs.size(), 0.0);
+}
+
+Eigen::MatrixXd BlockSparseSymmetric::to_dense() const {
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(dim(), dim());
+  for (int j = 0; j < num_blocks; ++j) {
+    for (int k = col_start[j]; k < col_start[j + 1]; ++k) {
+      const int i = row_block[k];
+      const Eigen::Map<const Eigen::Matrix3d> B(&values[9 * k]);
+      if (i == j) {
+        // Diagonal block: trust the upper triangle only.
+        Eigen::Matrix3d S = B.triangularView<Eigen::Upper>();
+        S.triangularView<Eigen::StrictlyLower>() = B.transpose().triangularView<Eigen::StrictlyLower>();
+        A.block<3, 3>(3 * j, 3 * j) = S;
+      } else {
+        A.block<3, 3>(3 * i, 3 * j) = B;
+        A.block<3, 3>(3 * j, 3 * i) = B.transpose();
+      }
+    }
+  }
+  return A;
+}
+
+Eigen::VectorXd BlockSparseSymmetric::multiply(const Eigen::VectorXd& x) const {
+  return to_dense() * x;
+}
+
+namespace {
+
+class DenseLdlt final : public LinearSolver {
+ public:
+  bool factorize(const BlockSparseSymmetric& H, std::string* message) override {
+    A_ = H.to_dense();
+    ldlt_.compute(A_);
+    if (ldlt_.info() != Eigen::Success) {
+      if (message) *message = "dense LDLT: numerical issue";
+      ok_ = false;
+      return false;
+    }
+    const Eigen::VectorXd D = ldlt_.vectorD();
+    const double dmax = D.size() ? D.cwiseAbs().maxCoeff() : 0.0;
+    const double tiny = std::numeric_limits<double>::epsilon() * std::max<Eigen::Index>(1, D.size()) * dmax;
+    for (Eigen::Index i = 0; i < D.size(); ++i) {
+      if (!(D(i) > tiny)) {
+        if (message)
+          *message = "dense LDLT: matrix is not positive definite (pivot " + std::to_string(D(i)) + ")";
+        ok_ = false;
+        return false;
+      }
+    }
+    ok_ = true;
+    return true;
+  }
+  bool solve(const Eigen::VectorXd& rhs, Eigen::VectorXd* x, std::string* message) override {
+    if (!ok_) {
+      if (message) *message = "dense LDLT: no valid factorisation";
+      return false;
+    }
+    *x = ldlt_.solve(rhs);
+    return true;
+  }
+
+ private:
+  Eigen::MatrixXd A_;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  bool ok_ = false;
+};
+
+class Cholmod final : public LinearSolver {
+ public:
+  Cholmod() {
+    cholmod_start(&c_);
+    c_.print = 0;
+    c_.error_handler = nullptr;
+  }
+  ~Cholmod() override {
+    release();
+    cholmod_finish(&c_);
+  }
+  Cholmod(const Cholmod&) = delete;
+  Cholmod& operator=(const Cholmod&) = delete;
+
+  int num_symbolic_analyses() const override { return analyses_; }
+
+  bool factorize(const BlockSparseSymmetric& H, std::string* message) override {
+    ok_ = false;
+    if (!L_ || !(H.num_blocks == nb_ && H.col_start == col_start_ && H.row_block == row_block_)) {
+      if (!analyse(H, message)) return false;
+    }
+    double* x = static_cast<double*>(A_->x);
+    for (std::size_t k = 0; k < src_.size(); ++k) x[k] = H.values[src_[k]];
+    const int status = cholmod_factorize(A_, L_, &c_);
+    if (!status || c_.status == CHOLMOD_OUT_OF_MEMORY) {
+      if (message) *message = "CHOLMOD: factorisation failed (status " + std::to_string(c_.status) + ")";
+      return false;
+    }
+    if (c_.status == CHOLMOD_NOT_POSDEF || L_->minor < L_->n) {
+      if (message)
+        *message = "CHOLMOD: matrix is not positive definite (leading minor " +
+                   std::to_string(L_->minor) + " of " + std::to_string(L_->n) + ")";
+      return false;
+    }
+    ok_ = true;
+    return true;
+  }
+
+  bool solve(const Eigen::VectorXd& rhs, Eigen::VectorXd* out, std::string* message) override {
+    if (!ok_) {
+      if (message) *message = "CHOLMOD: no valid factorisation";
+      return false;
+    }
+    cholmod_dense B;
+    B.nrow = B.d = static_cast<size_t>(rhs.size());
+    B.ncol = 1;
+    B.nzmax = B.nrow;
+    B.x = const_cast<double*>(rhs.data());
+    B.z = nullptr;
+    B.xtype = CHOLMOD_REAL;
+    B.dtype = CHOLMOD_DOUBLE;
+    cholmod_dense* X = cholmod_solve(CHOLMOD_A, L_, &B, &c_);
+    if (!X) {
+      if (message) *message = "CHOLMOD: solve failed (status " + std::to_string(c_.status) + ")";
+      return false;
+    }
+    *out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), rhs.size());
+    cholmod_free_dense(&X, &c_);
+    return true;
+  }
+
+ private:
+  void release() {
+    if (L_) cholmod_free_factor(&L_, &c_);
+    if (A_) cholmod_free_sparse(&A_, &c_);
+  }
+
+  bool analyse(const BlockSparseSymmetric& H, std::string* message) {
+    release();
+    nb_ = H.num_blocks;
+    col_start_ = H.col_start;
+    row_block_ = H.row_block;
+    const int n = H.dim();
+    // Scalar upper-triangular CSC pattern and the map from its entries to H.values.
+    src_.clear();
+    std::vector<int> p(n + 1, 0), rows;
+    for (int j = 0; j < nb_; ++j) {
+      for (int cc = 0; cc < 3; ++cc) {
+        for (int k = H.col_start[j]; k < H.col_start[j + 1]; ++k) {
+          const int i = H.row_block[k];
+          const int rmax = (i == j) ? cc : 2;
+          for (int rr = 0; rr <= rmax; ++rr) {
+            rows.push_back(3 * i + rr);
+            src_.push_back(9 * k + 3 * cc + rr);
+          }
+        }
+        p[3 * j + cc + 1] = static_cast<int>(rows.size());
+      }
+    }
+    A_ = cholmod_allocate_sparse(n, n, rows.size(), /*sorted=*/1, /*packed=*/1, /*stype=*/1,
+                                 CHOLMOD_REAL, &c_);
+    if (!A_) {
+      if (message) *message = "CHOLMOD: out of memory allocating the matrix";
+      nb_ = -1;
+      return false;
+    }
+    std::copy(p.begin(), p.end(), static_cast<int*>(A_->p));
+    std::copy(rows.begin(), rows.end(), static_cast<int*>(A_->i));
+    L_ = cholmod_analyze(A_, &c_);
+    if (!L_) {
+      if (message) *message = "CHOLMOD: symbolic analysis failed (status " + std::to_string(c_.status) + ")";
+      nb_ = -1;
+      return false;
+    }
+    ++analyses_;
+    return true;
+  }
+
+  cholmod_common c_;
+  cholmod_sparse* A_ = nullptr;
+  cholmod_factor* L_ = nullptr;
+  int nb_ = -1;
+  std::vector<int> col_start_, row_block_, src_;
+  int analyses_ = 0;
+  bool ok_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<LinearSolver> LinearSolver::create(LinearSolverType type) {
+  if (type == LinearSolverType::Cholmod) return std::make_unique<Cholmod>();
+  return std::make_unique<DenseLdlt>();
+}
+
+}  // namespace trail::solver

@@ -1,0 +1,153 @@
+#pragma once
+// Problem description for the trail-odom solver (DESIGN.md section 6).
+//
+// Parameter blocks are USER-OWNED memory (Ceres-like). Every block has 3 degrees of freedom:
+//   * rotation block  Eigen::Matrix3d* R   local update  R <- R Exp(delta)   (so3::boxplus)
+//   * vector block    Eigen::Vector3d* v   local update  v <- v + delta
+// The solver writes the user's memory in place; it keeps its own backups to undo a rejected
+// LM step. Registering the same pointer twice returns the same BlockId.
+//
+// A residual block reads the CURRENT values of its blocks through pointers it holds itself
+// and writes a dim-vector residual and (optionally) the dense ROW-MAJOR Jacobian
+//
+//            block 0      block 1           block k-1
+//          [ d r/d delta0 | d r/d delta1 | ... | d r/d delta_{k-1} ]   dim x (3 k)
+//
+// w.r.t. the local updates of the blocks, in the order given to add_residual(). The solver
+// preallocates both buffers; evaluate() is one virtual call with no heap allocation.
+//
+// Weights (DESIGN.md section 4): with s = weight * r^T r
+//   cost            = 0.5 * scale * rho(s)
+//   assembly weight = weight * rho'(s) * scale      (H += J^T W J, g += J^T W r)
+// rho(s) = s without a loss. Loss scales c are in sigma units (i.e. on sqrt(s)).
+#include <Eigen/Core>
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <unordered_map>
+#include <vector>
+
+namespace trail::solver {
+
+using BlockId = int;
+using ResidualId = int;
+
+enum class BlockKind { Rotation, Vector };
+
+/// Abstract residual. Implementations must be safe to evaluate concurrently (they may be
+/// evaluated from several TBB threads at once; do not mutate shared state in evaluate()).
+class ResidualBlock {
+ public:
+  virtual ~ResidualBlock() = default;
+  /// Residual dimension (constant over the life of the block).
+  virtual int dim() const = 0;
+  /// residual: dim values. jacobian: nullptr or dim x (3 * num_blocks), row-major.
+  /// Return false when the residual cannot be evaluated at the current state (e.g. a time
+  /// outside the spline); the solver then skips it and counts it.
+  virtual bool evaluate(double* residual, double* jacobian) const = 0;
+};
+
+/// Convenience: residual from a callable (one std::function call per evaluation).
+class FunctionResidual final : public ResidualBlock {
+ public:
+  using Fn = std::function<bool(double* residual, double* jacobian)>;
+  FunctionResidual(int dim, Fn fn) : dim_(dim), fn_(std::move(fn)) {}
+  int dim() const override { return dim_; }
+  bool evaluate(double* residual, double* jacobian) const override { return fn_(residual, jacobian); }
+
+ private:
+  int dim_;
+  Fn fn_;
+};
+
+/// Robust loss rho(s) on the weighted squared norm s = weight * r^T r.
+struct Loss {
+  enum class Type { None, Huber, Cauchy };
+  Type type = Type::None;
+  double c = 1.0;  ///< threshold in sigma units (|r| / sigma at which the loss bends)
+
+  static Loss none() { return {}; }
+  static Loss huber(double c_sigma) { return {Type::Huber, c_sigma}; }
+  static Loss cauchy(double c_sigma) { return {Type::Cauchy, c_sigma}; }
+
+  /// rho(s) and rho'(s) (either output may be null).
+  ///   Huber:  rho = s (s <= c^2),  2 c sqrt(s) - c^2 otherwise;  rho' = min(1, c / sqrt(s))
+  ///   Cauchy: rho = c^2 log(1 + s / c^2);                         rho' = 1 / (1 + s / c^2)
+  void evaluate(double s, double* rho, double* drho) const;
+};
+
+struct ResidualWeight {
+  double weight = 1.0;  ///< nominal weight w_nom = 1 / sigma^2
+  double scale = 1.0;   ///< extra multiplier outside the loss (e.g. gamma * alpha_j)
+  Loss loss{};
+
+  ResidualWeight() = default;
+  ResidualWeight(double w, double sc = 1.0, Loss l = {}) : weight(w), scale(sc), loss(l) {}
+};
+
+/// Assembly weight and cost of one residual with squared norm sq = r^T r (section 4).
+void apply_weight(const ResidualWeight& w, double sq, double* cost, double* assembly_weight);
+
+class Problem {
+ public:
+  Problem() = default;
+  Problem(const Problem&) = delete;
+  Problem& operator=(const Problem&) = delete;
+  Problem(Problem&&) = default;
+  Problem& operator=(Problem&&) = default;
+
+  /// Registers user memory as a block (idempotent per pointer). Memory must outlive the
+  /// problem and stay at the same address.
+  BlockId add_rotation_block(Eigen::Matrix3d* R);
+  BlockId add_vector_block(Eigen::Vector3d* v);
+  /// Fixed blocks are constants: never updated, not in the normal equations.
+  void set_fixed(BlockId id, bool fixed = true);
+  bool is_fixed(BlockId id) const { return blocks_[id].fixed; }
+
+  /// Adds a residual over `blocks` (order = Jacobian column order). Returns its id.
+  ResidualId add_residual(std::unique_ptr<ResidualBlock> residual, std::vector<BlockId> blocks,
+                          ResidualWeight w = {});
+  /// Convenience overload for callables.
+  ResidualId add_residual(int dim, std::vector<BlockId> blocks, FunctionResidual::Fn fn,
+                          ResidualWeight w = {});
+  /// Re-sets the weight of a residual (e.g. after alpha/gamma are recomputed).
+  void set_weight(ResidualId id, const ResidualWeight& w) { residuals_[id].weight = w; }
+  const ResidualWeight& weight(ResidualId id) const { return residuals_[id].weight; }
+
+  /// BlockId registered for this memory, or -1.
+  BlockId find_block(const void* memory) const;
+
+  std::size_t num_blocks() const { return blocks_.size(); }
+  std::size_t num_residuals() const { return residuals_.size(); }
+  BlockKind block_kind(BlockId id) const { return blocks_[id].kind; }
+  double* block_data(BlockId id) const { return blocks_[id].data; }  ///< 9 (rotation) or 3 doubles
+  const ResidualBlock& residual(ResidualId id) const { return *residuals_[id].block; }
+  const std::vector<BlockId>& residual_blocks(ResidualId id) const { return residuals_[id].blocks; }
+  int residual_dim(ResidualId id) const { return residuals_[id].dim; }
+
+  /// Total cost 0.5 * sum scale * rho(s) at the current values (serial; skips failures).
+  double evaluate_cost(int* num_failed = nullptr) const;
+
+  /// Applies the local update to one block's user memory (3 values).
+  void plus(BlockId id, const double* delta) const;
+
+ private:
+  struct Block {
+    BlockKind kind;
+    double* data;
+    bool fixed = false;
+  };
+  struct Residual {
+    std::unique_ptr<ResidualBlock> block;
+    std::vector<BlockId> blocks;
+    ResidualWeight weight;
+    int dim = 0;
+  };
+  BlockId add_block(BlockKind kind, double* data);
+
+  std::vector<Block> blocks_;
+  std::vector<Residual> residuals_;
+  std::unordered_map<const void*, BlockId> index_;
+};
+
+}  // namespace trail::solver

@@ -1,0 +1,517 @@
+#include "solver/solver.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <utility>
+
+namespace trail::solver {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// One H contribution of a residual: local blocks (a, b) -> stored block k of H.
+struct PairRef {
+  int a, b;        // local block positions (Jacobian column blocks)
+  int k;           // stored block index in H
+  bool transpose;  // free(a) > free(b): H(free(b), free(a)) += (J_a^T W J_b)^T
+};
+
+/// The problem's structure as seen by the solver: free blocks, H pattern, buffer offsets,
+/// assembly chunks. Depends only on the structure, never on the thread count.
+struct Program {
+  std::vector<BlockId> free_blocks;
+  std::vector<int> free_index;  // per BlockId, -1 when fixed / unused
+  std::vector<int> r_offset, J_offset;  // per residual, into Evaluation buffers
+  std::vector<int> pair_start;          // per residual + 1, into pairs
+  std::vector<PairRef> pairs;
+  std::vector<int> grad_start;          // per residual + 1, into grads
+  std::vector<std::pair<int, int>> grads;  // (local block, free index)
+  std::vector<int> chunk_start;         // residual ranges
+  BlockSparseSymmetric H;               // pattern (values zero)
+  int r_size = 0, J_size = 0;
+};
+
+struct Evaluation {
+  std::vector<double> r, J, cost, w;
+  std::vector<char> ok;
+  double total_cost = 0;
+  int num_failed = 0;
+};
+
+void build_program(const Problem& problem, Program* P) {
+  const int nb = static_cast<int>(problem.num_blocks());
+  const int nr = static_cast<int>(problem.num_residuals());
+  P->free_index.assign(nb, -1);
+  P->free_blocks.clear();
+  for (int i = 0; i < nr; ++i)
+    for (BlockId b : problem.residual_blocks(i))
+      if (!problem.is_fixed(b)) P->free_index[b] = 0;
+  for (int b = 0; b < nb; ++b)
+    if (P->free_index[b] == 0) {
+      P->free_index[b] = static_cast<int>(P->free_blocks.size());
+      P->free_blocks.push_back(b);
+    }
+  const int nf = static_cast<int>(P->free_blocks.size());
+
+  // Column-wise unique row lists (columns are short: a linear scan beats a sort).
+  std::vector<std::vector<int>> cols(nf);
+  P->r_offset.resize(nr);
+  P->J_offset.resize(nr);
+  P->pair_start.assign(nr + 1, 0);
+  P->grad_start.assign(nr + 1, 0);
+  P->pairs.clear();
+  P->grads.clear();
+  int r_size = 0, J_size = 0;
+  for (int i = 0; i < nr; ++i) {
+    const auto& blocks = problem.residual_blocks(i);
+    const int dim = problem.residual_dim(i);
+    const int nloc = static_cast<int>(blocks.size());
+    P->r_offset[i] = r_size;
+    P->J_offset[i] = J_size;
+    r_size += dim;
+    J_size += dim * 3 * nloc;
+    for (int a = 0; a < nloc; ++a) {
+      const int fa = P->free_index[blocks[a]];
+      if (fa < 0) continue;
+      P->grads.emplace_back(a, fa);
+      for (int b = a; b < nloc; ++b) {
+        const int fb = P->free_index[blocks[b]];
+        if (fb < 0) continue;
+        const int lo = std::min(fa, fb), hi = std::max(fa, fb);
+        auto& col = cols[hi];
+        if (std::find(col.begin(), col.end(), lo) == col.end()) col.push_back(lo);
+        P->pairs.push_back({a, b, -1, fa > fb});
+      }
+    }
+    P->pair_start[i + 1] = static_cast<int>(P->pairs.size());
+    P->grad_start[i + 1] = static_cast<int>(P->grads.size());
+  }
+  P->r_size = r_size;
+  P->J_size = J_size;
+
+  std::vector<std::pair<int, int>> unique_pairs;
+  for (int j = 0; j < nf; ++j)
+    for (int i : cols[j]) unique_pairs.emplace_back(i, j);
+  P->H.set_pattern(nf, std::move(unique_pairs));
+
+  for (int i = 0; i < nr; ++i) {
+    const auto& blocks = problem.residual_blocks(i);
+    for (int q = P->pair_start[i]; q < P->pair_start[i + 1]; ++q) {
+      PairRef& pr = P->pairs[q];
+      pr.k = P->H.find(P->free_index[blocks[pr.a]], P->free_index[blocks[pr.b]]);
+    }
+  }
+
+  // Fixed chunking (structure only): at most 8 chunks, >= 256 residuals each, and the
+  // per-chunk accumulators bounded to ~32 MB in total.
+  const std::size_t per_chunk = P->H.values.size() + 3 * static_cast<std::size_t>(nf);
+  int chunks = std::clamp(nr / 256, 1, 8);
+  const std::size_t budget = std::size_t(4) << 20;  // doubles
+  while (chunks > 1 && per_chunk * chunks > budget) --chunks;
+  P->chunk_start.resize(chunks + 1);
+  for (int c = 0; c <= chunks; ++c) P->chunk_start[c] = static_cast<int>((static_cast<long>(nr) * c) / chunks);
+}
+
+}  // namespace
+
+bool SolverOptions::is_valid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (max_iterations < 0) return fail("max_iterations must be >= 0");
+  if (!(function_tolerance >= 0)) return fail("function_tolerance must be >= 0");
+  if (!(parameter_tolerance >= 0)) return fail("parameter_tolerance must be >= 0");
+  if (!(gradient_tolerance >= 0)) return fail("gradient_tolerance must be >= 0");
+  if (!(initial_damping > 0)) return fail("initial_damping must be > 0");
+  if (!(min_damping > 0) || !(max_damping >= min_damping)) return fail("need 0 < min_damping <= max_damping");
+  if (!(min_diagonal > 0) || !(max_diagonal >= min_diagonal)) return fail("need 0 < min_diagonal <= max_diagonal");
+  if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (dense_max_dim < 0) return fail("dense_max_dim must be >= 0");
+  return true;
+}
+
+const char* to_string(Termination t) {
+  switch (t) {
+    case Termination::FunctionConverged: return "FunctionConverged";
+    case Termination::ParameterConverged: return "ParameterConverged";
+    case Termination::GradientConverged: return "GradientConverged";
+    case Termination::MaxIterations: return "MaxIterations";
+    case Termination::LinearSolverFailure: return "LinearSolverFailure";
+    case Termination::NumericalFailure: return "NumericalFailure";
+    case Termination::InvalidInput: return "InvalidInput";
+  }
+  return "?";
+}
+
+struct Solver::Impl {
+  std::unique_ptr<tbb::task_arena> arena;
+  int arena_threads = 0;
+  std::unique_ptr<LinearSolver> dense, cholmod;
+  Program program;
+  Evaluation eval, trial;
+  std::vector<std::vector<double>> chunk_buf;
+
+  template <class F>
+  void parallel(int threads, int n, F&& f) {
+    if (threads <= 1 || n <= 1) {
+      for (int i = 0; i < n; ++i) f(i, i + 1);
+      return;
+    }
+    if (!arena || arena_threads != threads) {
+      arena = std::make_unique<tbb::task_arena>(threads);
+      arena_threads = threads;
+    }
+    arena->execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
+    });
+  }
+
+  void evaluate(const Problem& problem, bool jacobians, int threads, Evaluation* E) {
+    const Program& P = program;
+    const int nr = static_cast<int>(problem.num_residuals());
+    E->r.resize(P.r_size);
+    if (jacobians) E->J.resize(P.J_size);
+    E->cost.resize(nr);
+    E->w.resize(nr);
+    E->ok.resize(nr);
+    // Chunk of 64 residuals per task: evaluation is independent per residual, so any
+    // partition gives identical values.
+    const int tasks = (nr + 63) / 64;
+    parallel(threads, tasks, [&](int t0, int t1) {
+      const int i1 = std::min(nr, t1 * 64);
+      for (int i = t0 * 64; i < i1; ++i) {
+        double* r = E->r.data() + P.r_offset[i];
+        double* J = jacobians ? E->J.data() + P.J_offset[i] : nullptr;
+        const int dim = problem.residual_dim(i);
+        bool ok = problem.residual(i).evaluate(r, J);
+        double sq = 0;
+        for (int k = 0; k < dim; ++k) sq += r[k] * r[k];
+        if (ok && !std::isfinite(sq)) ok = false;
+        E->ok[i] = ok;
+        if (ok) {
+          apply_weight(problem.weight(i), sq, &E->cost[i], &E->w[i]);
+        } else {
+          E->cost[i] = 0;
+          E->w[i] = 0;
+        }
+      }
+    });
+    double total = 0;
+    int failed = 0;
+    for (int i = 0; i < nr; ++i) {
+      total += E->cost[i];
+      failed += !E->ok[i];
+    }
+    E->total_cost = total;
+    E->num_failed = failed;
+  }
+
+  void assemble(const Problem& problem, const Evaluation& E, int threads, BlockSparseSymmetric* H,
+                Eigen::VectorXd* g) {
+    const Program& P = program;
+    const int nchunks = static_cast<int>(P.chunk_start.size()) - 1;
+    const std::size_t nh = P.H.values.size();
+    const int nf = P.H.num_blocks;
+    chunk_buf.resize(nchunks);
+    parallel(threads, nchunks, [&](int c0, int c1) {
+      for (int c = c0; c < c1; ++c) {
+        std::vector<double>& buf = chunk_buf[c];
+        buf.assign(nh + 3 * nf, 0.0);
+        double* Hc = buf.data();
+        double* gc = buf.data() + nh;
+        for (int i = P.chunk_start[c]; i < P.chunk_start[c + 1]; ++i) {
+          if (!E.ok[i]) continue;
+          const double W = E.w[i];
+          const int dim = problem.residual_dim(i);
+          const int cols = 3 * static_cast<int>(problem.residual_blocks(i).size());
+          const double* r = E.r.data() + P.r_offset[i];
+          const double* J = E.J.data() + P.J_offset[i];
+          for (int q = P.pair_start[i]; q < P.pair_start[i + 1]; ++q) {
+            const PairRef& pr = P.pairs[q];
+            double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};  // M(p, s) = sum J_a(:,p) J_b(:,s), row-major
+            for (int row = 0; row < dim; ++row) {
+              const double* Ja = J + row * cols + 3 * pr.a;
+              const double* Jb = J + row * cols + 3 * pr.b;
+              for (int p = 0; p < 3; ++p)
+                for (int s = 0; s < 3; ++s) M[3 * p + s] += Ja[p] * Jb[s];
+            }
+            double* dst = Hc + 9 * pr.k;
+            if (!pr.transpose) {
+              for (int p = 0; p < 3; ++p)
+                for (int s = 0; s < 3; ++s) dst[p + 3 * s] += W * M[3 * p + s];  // column-major
+            } else {
+              for (int p = 0; p < 3; ++p)
+                for (int s = 0; s < 3; ++s) dst[s + 3 * p] += W * M[3 * p + s];
+            }
+          }
+          for (int q = P.grad_start[i]; q < P.grad_start[i + 1]; ++q) {
+            const int a = P.grads[q].first, f = P.grads[q].second;
+            double v[3] = {0, 0, 0};
+            for (int row = 0; row < dim; ++row) {
+              const double* Ja = J + row * cols + 3 * a;
+              for (int p = 0; p < 3; ++p) v[p] += Ja[p] * r[row];
+            }
+            for (int p = 0; p < 3; ++p) gc[3 * f + p] += W * v[p];
+          }
+        }
+      }
+    });
+    // Deterministic reduction: every entry sums the chunks in chunk order.
+    if (H->num_blocks != P.H.num_blocks || !H->same_pattern(P.H)) *H = P.H;
+    g->resize(3 * nf);
+    const std::size_t total = nh + 3 * nf;
+    const int pieces = static_cast<int>(std::min<std::size_t>(64, (total + 4095) / 4096));
+    double* Hv = H->values.data();
+    double* gv = g->data();
+    parallel(threads, std::max(1, pieces), [&](int t0, int t1) {
+      const std::size_t e0 = total * t0 / std::max(1, pieces), e1 = total * t1 / std::max(1, pieces);
+      for (std::size_t e = e0; e < e1; ++e) {
+        double s = 0;
+        for (int c = 0; c < nchunks; ++c) s += chunk_buf[c][e];
+        if (e < nh)
+          Hv[e] = s;
+        else
+          gv[e - nh] = s;
+      }
+    });
+  }
+
+  LinearSolver* linear_solver(LinearSolverType type, int dim, int dense_max_dim, LinearSolverType* used) {
+    if (type == LinearSolverType::Auto)
+      type = dim <= dense_max_dim ? LinearSolverType::Dense : LinearSolverType::Cholmod;
+    *used = type;
+    auto& slot = type == LinearSolverType::Dense ? dense : cholmod;
+    if (!slot) slot = LinearSolver::create(type);
+    return slot.get();
+  }
+};
+
+Solver::Solver(SolverOptions options) : options_(options), impl_(std::make_unique<Impl>()) {}
+Solver::~Solver() = default;
+Solver::Solver(Solver&&) noexcept = default;
+Solver& Solver::operator=(Solver&&) noexcept = default;
+
+bool Solver::linearize(const Problem& problem, NormalEquations* out, std::string* message) {
+  std::string why;
+  if (!options_.is_valid(&why)) {
+    if (message) *message = why;
+    return false;
+  }
+  build_program(problem, &impl_->program);
+  impl_->evaluate(problem, true, options_.num_threads, &impl_->eval);
+  impl_->assemble(problem, impl_->eval, options_.num_threads, &out->H, &out->g);
+  out->cost = impl_->eval.total_cost;
+  out->num_failed = impl_->eval.num_failed;
+  out->free_blocks = impl_->program.free_blocks;
+  return true;
+}
+
+SolverResult Solver::solve(Problem& problem) {
+  const auto t_start = Clock::now();
+  SolverResult res;
+  const SolverOptions& o = options_;
+  std::string why;
+  if (!o.is_valid(&why)) {
+    res.termination = Termination::InvalidInput;
+    res.message = "invalid options: " + why;
+    return res;
+  }
+  Impl& I = *impl_;
+  const int threads = o.num_threads;
+  const bool lm = o.algorithm == Algorithm::LevenbergMarquardt;
+
+  build_program(problem, &I.program);
+  const Program& P = I.program;
+  const int nf = static_cast<int>(P.free_blocks.size());
+  res.num_free_dof = 3 * nf;
+
+  auto t = Clock::now();
+  I.evaluate(problem, true, threads, &I.eval);
+  res.evaluate_ms += ms_since(t);
+  res.initial_cost = res.final_cost = I.eval.total_cost;
+  res.num_failed_residuals = I.eval.num_failed;
+  if (!std::isfinite(I.eval.total_cost)) {
+    res.termination = Termination::InvalidInput;
+    res.message = "initial cost is not finite";
+    res.total_ms = ms_since(t_start);
+    return res;
+  }
+  if (nf == 0) {
+    res.termination = Termination::GradientConverged;
+    res.message = "no free parameter blocks";
+    res.total_ms = ms_since(t_start);
+    return res;
+  }
+
+  LinearSolver* ls = I.linear_solver(o.linear_solver, 3 * nf, o.dense_max_dim, &res.linear_solver_used);
+  const int analyses_before = ls->num_symbolic_analyses();
+
+  BlockSparseSymmetric H, Hd;
+  Eigen::VectorXd g, dx, neg_g, D;
+  std::vector<double> backup;
+  double mu = o.initial_damping, nu = 2.0;
+  bool need_assemble = true;
+  res.termination = Termination::MaxIterations;
+  res.message = "maximum number of iterations reached";
+
+  for (int iter = 0; iter < o.max_iterations; ++iter) {
+    IterationLog log;
+    log.iteration = iter;
+    log.cost = I.eval.total_cost;
+    res.iterations = iter + 1;
+    if (need_assemble) {
+      t = Clock::now();
+      I.assemble(problem, I.eval, threads, &H, &g);
+      log.assemble_ms = ms_since(t);
+      res.assemble_ms += log.assemble_ms;
+      need_assemble = false;
+      D.resize(3 * nf);
+      for (int j = 0; j < nf; ++j) {
+        const int k = H.col_start[j + 1] - 1;  // diagonal is last in its column
+        for (int p = 0; p < 3; ++p)
+          D(3 * j + p) = std::clamp(H.values[9 * k + 4 * p], o.min_diagonal, o.max_diagonal);
+      }
+    }
+    log.gradient_max = g.cwiseAbs().maxCoeff();
+    if (log.gradient_max <= o.gradient_tolerance) {
+      res.iterations = iter;
+      res.termination = Termination::GradientConverged;
+      res.message = "gradient below tolerance";
+      break;
+    }
+
+    Hd = H;
+    if (lm) {
+      for (int j = 0; j < nf; ++j) {
+        const int k = Hd.col_start[j + 1] - 1;
+        for (int p = 0; p < 3; ++p) Hd.values[9 * k + 4 * p] += mu * D(3 * j + p);
+      }
+    }
+    log.damping = lm ? mu : 0.0;
+    t = Clock::now();
+    std::string msg;
+    const bool fact_ok = ls->factorize(Hd, &msg);
+    log.factorize_ms = ms_since(t);
+    res.factorize_ms += log.factorize_ms;
+    if (!fact_ok) {
+      if (o.log_iterations) res.iterations_log.push_back(log);
+      if (lm && mu * nu <= o.max_damping) {
+        mu *= nu;
+        nu *= 2;
+        continue;
+      }
+      res.termination = Termination::LinearSolverFailure;
+      res.message = msg;
+      break;
+    }
+    t = Clock::now();
+    neg_g = -g;
+    const bool solve_ok = ls->solve(neg_g, &dx, &msg);
+    log.solve_ms = ms_since(t);
+    res.solve_ms += log.solve_ms;
+    if (!solve_ok) {
+      if (o.log_iterations) res.iterations_log.push_back(log);
+      res.termination = Termination::LinearSolverFailure;
+      res.message = msg;
+      break;
+    }
+    log.step_norm = dx.norm();
+    if (!std::isfinite(log.step_norm)) {
+      if (o.log_iterations) res.iterations_log.push_back(log);
+      res.termination = Termination::NumericalFailure;
+      res.message = "non-finite step";
+      break;
+    }
+    if (log.step_norm <= o.parameter_tolerance) {
+      if (o.log_iterations) res.iterations_log.push_back(log);
+      res.termination = Termination::ParameterConverged;
+      res.message = "step norm below tolerance";
+      break;
+    }
+
+    // Apply the step to the user's memory, keeping a backup.
+    t = Clock::now();
+    backup.resize(9 * static_cast<std::size_t>(nf));
+    for (int f = 0; f < nf; ++f) {
+      const BlockId b = P.free_blocks[f];
+      const int n = problem.block_kind(b) == BlockKind::Rotation ? 9 : 3;
+      std::copy(problem.block_data(b), problem.block_data(b) + n, backup.data() + 9 * f);
+      problem.plus(b, dx.data() + 3 * f);
+    }
+    log.update_ms = ms_since(t);
+
+    t = Clock::now();
+    I.evaluate(problem, true, threads, &I.trial);
+    log.evaluate_ms = ms_since(t);
+    res.evaluate_ms += log.evaluate_ms;
+    const double new_cost = I.trial.total_cost;
+    log.new_cost = new_cost;
+    bool accept = std::isfinite(new_cost) && I.trial.num_failed <= I.eval.num_failed;
+    double rho = 0;
+    if (accept && lm) {
+      const double model = 0.5 * (mu * dx.dot(D.cwiseProduct(dx)) - g.dot(dx));
+      rho = model > 0 ? (log.cost - new_cost) / model : -1.0;
+      accept = rho > 1e-3;
+    }
+    log.accepted = accept;
+    if (accept) {
+      std::swap(I.eval, I.trial);
+      need_assemble = true;
+      ++res.accepted_steps;
+      if (lm) {
+        const double tmp = 2.0 * rho - 1.0;
+        mu = std::clamp(mu * std::max(1.0 / 3.0, 1.0 - tmp * tmp * tmp), o.min_damping, o.max_damping);
+        nu = 2.0;
+      }
+    } else {
+      t = Clock::now();
+      for (int f = 0; f < nf; ++f) {
+        const BlockId b = P.free_blocks[f];
+        const int n = problem.block_kind(b) == BlockKind::Rotation ? 9 : 3;
+        std::copy(backup.data() + 9 * f, backup.data() + 9 * f + n, problem.block_data(b));
+      }
+      log.update_ms += ms_since(t);
+    }
+    res.update_ms += log.update_ms;
+    if (o.log_iterations) res.iterations_log.push_back(log);
+
+    if (!accept) {
+      if (!lm) {
+        res.termination = Termination::NumericalFailure;
+        res.message = "Gauss-Newton step gave a non-finite cost or failed residuals";
+        break;
+      }
+      if (mu * nu > o.max_damping) {
+        res.termination = Termination::LinearSolverFailure;
+        res.message = "LM damping exceeded max_damping without a successful step";
+        break;
+      }
+      mu *= nu;
+      nu *= 2;
+      continue;
+    }
+    if (std::abs(log.cost - new_cost) <= o.function_tolerance * log.cost) {
+      res.termination = Termination::FunctionConverged;
+      res.message = "relative cost change below tolerance";
+      break;
+    }
+  }
+  res.final_cost = I.eval.total_cost;
+  res.num_failed_residuals = I.eval.num_failed;
+  res.symbolic_reused = res.linear_solver_used == LinearSolverType::Cholmod &&
+                        ls->num_symbolic_analyses() == analyses_before;
+  res.total_ms = ms_since(t_start);
+  return res;
+}
+
+}  // namespace trail::solver
