@@ -1,5 +1,7 @@
 #include "spline/residuals.hpp"
 
+#include <Eigen/Geometry>
+
 #include "spline/so3.hpp"
 
 namespace trail::spline {
@@ -58,17 +60,17 @@ Eigen::Vector3d radar_velocity(const SplitSpline& traj, double t, const Extrinsi
 
 double doppler_residual(const SplitSpline& traj, double t, const Extrinsic& T_I_R,
                         const Eigen::Vector3d& l_R, double doppler, ResidualJacobian<1>* J) {
-  if (!J) return -l_R.dot(radar_velocity(traj, t, T_I_R)) - doppler;
-
-  // r = -a^T (R^T p' + omega x t_I_R) - doppler with a = R_I_R l_R (line of sight in I).
+  // r = -a^T (R^T p' + omega x t_I_R) - doppler with a = R_I_R l_R (line of sight in I);
+  // the same arithmetic with and without Jacobian, so both give identical residuals.
   Eigen::Matrix3d R_W_I;
   Eigen::Vector3d omega_I;
   So3Jacobian J_R, J_w;
   RdJacobian J_v;
-  traj.rot.rotation_and_rate(t, &R_W_I, &omega_I, &J_R, &J_w);
-  const Eigen::Vector3d v_I = R_W_I.transpose() * traj.pos.velocity(t, &J_v);
+  traj.rot.rotation_and_rate(t, &R_W_I, &omega_I, J ? &J_R : nullptr, J ? &J_w : nullptr);
+  const Eigen::Vector3d v_I = R_W_I.transpose() * traj.pos.velocity(t, J ? &J_v : nullptr);
   const Eigen::Vector3d a_I = T_I_R.R * l_R;
   const double r = -a_I.dot(v_I + omega_I.cross(T_I_R.t)) - doppler;
+  if (!J) return r;
 
   // d r / d eps = -a^T hat(v_I);  d r / d omega = a^T hat(t_I_R) = (a x t_I_R)^T.
   const Eigen::RowVector3d dr_deps = -(a_I.transpose() * so3::hat(v_I));

@@ -81,7 +81,7 @@ SegmentIndex find_segment(double t, double t0, double dt, std::size_t n) {
   const double t_max = n >= 4 ? t0 + static_cast<double>(n - 3) * dt : t0;
   if (!(t >= t0 && t < t_max)) {
     std::ostringstream os;
-    os.precision(17);
+    os.precision(12);
     os << "spline: time t = " << t << " s is outside the valid range [" << t0 << ", " << t_max
        << ") (" << n << " control points, dt = " << dt << " s)";
     throw std::out_of_range(os.str());
