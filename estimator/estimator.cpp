@@ -1,0 +1,216 @@
+// The TRaIL-Odom window loop (DESIGN.md section 5). The steps of one window read in order in
+// Impl::run_window(); helpers are free functions in window_steps.cpp.
+#include "estimator/estimator.hpp"
+#include "estimator/estimator_impl.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <optional>
+#include <random>
+#include <stdexcept>
+
+#include "estimator/factors.hpp"
+#include "estimator/window_steps.hpp"
+#include "frontend/frontend.hpp"
+#include "solver/marginalization.hpp"
+#include "solver/solver.hpp"
+#include "spline/residuals.hpp"
+#include "spline/so3.hpp"
+
+namespace trail::estimator {
+
+using namespace detail;
+
+// ------------------------------------------------------------------------------------
+// Input
+
+Estimator::Estimator(const Options& options, const sensors::Calibration& calibration) {
+  std::string why;
+  if (!options.is_valid(&why)) throw std::invalid_argument(why);
+  if (!(calibration.gravity > 0.0) || !(calibration.imu_rate_hz > 0.0))
+    throw std::invalid_argument("Calibration: gravity and imu_rate_hz must be positive");
+  impl_ = std::make_unique<Impl>(options, calibration);
+}
+Estimator::~Estimator() = default;
+
+InputStatus Estimator::add_imu(const sensors::ImuSample& s) {
+  auto& I = *impl_;
+  if (!std::isfinite(s.t) || !finite(s.gyro) || !finite(s.acc)) {
+    ++I.counters.imu_rejected;
+    return {false, "IMU sample at t=" + std::to_string(s.t) + " has a non-finite value; rejected"};
+  }
+  if (s.t <= I.last_imu_t) {
+    ++I.counters.imu_rejected;
+    return {false, "IMU sample at t=" + std::to_string(s.t) + " is not after the previous one (" +
+                       std::to_string(I.last_imu_t) + "); rejected"};
+  }
+  I.last_imu_t = s.t;
+  I.imu.push_back(s);
+  return {};
+}
+
+InputStatus Estimator::add_radar(sensors::RadarFrame f) {
+  auto& I = *impl_;
+  if (!std::isfinite(f.t)) {
+    ++I.counters.radar_rejected;
+    return {false, "radar frame " + std::to_string(f.id) + " has a non-finite time; rejected"};
+  }
+  if (f.t <= I.last_radar_t) {
+    ++I.counters.radar_rejected;
+    return {false, "radar frame " + std::to_string(f.id) + " at t=" + std::to_string(f.t) +
+                       " is not after the previous frame; rejected"};
+  }
+  I.last_radar_t = f.t;
+  if (I.initialised && f.t < I.t_prev_end) {
+    // DESIGN.md 5 (time): a frame for a window already closed is dropped and counted.
+    ++I.counters.radar_frames_dropped_late;
+    ++I.pending_dropped_late;
+    return {false, "radar frame " + std::to_string(f.id) + " arrived after its window closed; dropped"};
+  }
+  I.radar.push_back(std::move(f));
+  return {};
+}
+
+InputStatus Estimator::add_lidar(sensors::LidarScan scan) {
+  auto& I = *impl_;
+  if (!std::isfinite(scan.t_end) || !std::isfinite(scan.t_start) || scan.t_end <= scan.t_start) {
+    ++I.counters.lidar_rejected;
+    return {false, "LiDAR scan " + std::to_string(scan.id) + " has an invalid time span; rejected"};
+  }
+  if (scan.t_end <= I.last_scan_t) {
+    ++I.counters.lidar_rejected;
+    return {false, "LiDAR scan " + std::to_string(scan.id) + " ends at t=" +
+                       std::to_string(scan.t_end) + ", not after the previous scan; rejected"};
+  }
+  I.last_scan_t = scan.t_end;
+  if (I.opt.mode == Mode::kRio) return {};  // radar-inertial: LiDAR is not used
+  I.scans.push_back(std::move(scan));
+  return {};
+}
+
+std::vector<ScanResult> Estimator::process() { return impl_->process(false); }
+std::vector<ScanResult> Estimator::finish() { return impl_->process(true); }
+
+const spline::SplitSpline& Estimator::trajectory() const {
+  static const spline::SplitSpline empty;
+  return impl_->traj ? *impl_->traj : empty;
+}
+bool Estimator::pose_at(double t, sensors::Transform* T) const {
+  const auto& tr = impl_->traj;
+  if (!tr || !tr->contains(t)) return false;
+  T->R = tr->rot.rotation(t);
+  T->t = tr->pos.position(t);
+  return true;
+}
+bool Estimator::initialised() const { return impl_->initialised; }
+const RunCounters& Estimator::counters() const { return impl_->counters; }
+void Estimator::enable_profile(bool on) { impl_->profile = on; }
+const std::vector<IterationRecord>& Estimator::iteration_log() const { return impl_->iteration_log; }
+const std::vector<std::string>& Estimator::notes() const { return impl_->notes; }
+
+// ------------------------------------------------------------------------------------
+// Scheduling
+
+std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
+  std::vector<ScanResult> out;
+  const bool rio = opt.mode == Mode::kRio;
+  while (true) {
+    double t_b;
+    const sensors::LidarScan* scan = nullptr;
+    if (rio) {
+      if (imu.empty()) break;
+      t_b = initialised ? t_prev_end + opt.rio_window_s
+                        : imu.front().t + opt.still_duration_s + opt.rio_window_s;
+    } else {
+      if (scans.empty()) break;
+      scan = &scans.front();
+      t_b = scan->t_end;
+    }
+    if (last_imu_t < t_b) {
+      if (at_end && scan) {
+        ScanResult r;
+        r.t = t_b;
+        r.diag.scan_id = scan->id;
+        r.diag.t = t_b;
+        r.diag.status = "skipped";
+        r.diag.message = "IMU data end before the scan end";
+        out.push_back(r);
+        scans.pop_front();
+        continue;
+      }
+      break;
+    }
+    ScanResult r;
+    if (!initialised) {
+      const double t0 = rio ? t_b - opt.rio_window_s : std::max(scan->t_start, imu.front().t);
+      r = startup(t0, t_b, scan);
+    } else {
+      ScanDiagnostics d;
+      d.scan_id = scan ? scan->id : counters.scans_processed;
+      r = run_window(t_prev_end, t_b, scan, false, d);
+    }
+    out.push_back(std::move(r));
+    if (scan) scans.pop_front();
+  }
+  return out;
+}
+
+void Estimator::Impl::prune(double t_keep) {
+  while (imu.size() > 2 && imu[1].t < t_keep) imu.pop_front();
+  while (!radar.empty() && radar.front().t < t_keep) radar.pop_front();
+}
+
+// ------------------------------------------------------------------------------------
+// Start-up (DESIGN.md section 5: the gauge)
+
+ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarScan* scan) {
+  ScanDiagnostics diag;
+  diag.scan_id = scan ? scan->id : 0;
+  diag.t = t_b;
+  ScanResult res;
+  res.t = t_b;
+  const StillStats still = standstill_stats(imu, t0 - opt.still_duration_s, t0);
+  if (!still.covered) {
+    diag.status = "startup";
+    diag.window_mode = "startup";
+    diag.message = "waiting for " + std::to_string(opt.still_duration_s) + " s of IMU data";
+    res.diag = diag;
+    prune(t_b - 1.0 - opt.still_duration_s);
+    while (!radar.empty() && radar.front().t < t_b) radar.pop_front();
+    return res;
+  }
+  const bool is_still = still.max_gyro <= opt.still_max_gyro_rads &&
+                        still.acc_norm_std <= opt.still_max_acc_std_mps2;
+  const Matrix3d R0 = gravity_aligned_rotation(still.mean_acc);
+  bg = is_still ? still.mean_gyro : Vector3d::Zero();
+  ba.setZero();
+  traj = std::make_unique<spline::SplitSpline>(t0, opt.knot_dt_s);
+  Vector3d v0_W = Vector3d::Zero();
+  if (!is_still) {
+    // Not still: velocity from a radar ego-velocity fit of the first frames; gravity
+    // direction from the mean specific force (uncorrected for acceleration; noted).
+    v0_W = initial_velocity_from_radar(radar, t0 - 0.5, t_b, R0, T_I_R, rng);
+    notes.push_back("start-up: platform not still (max |gyro| " + std::to_string(still.max_gyro) +
+                    " rad/s, std |acc| " + std::to_string(still.acc_norm_std) +
+                    " m/s^2); initialised from radar ego-velocity, roll/pitch from mean acc");
+    diag.message = "start-up while moving: radar ego-velocity initialisation";
+  }
+  // Every control point covering [t0, t_b] is (R0, p) with p from constant velocity (zero when
+  // still). Control point i "sits" at t_{i-1}.
+  while (!traj->contains(t_b)) {
+    const double t_sit = t0 + (double(traj->size()) - 1.0) * opt.knot_dt_s;
+    traj->push_back(R0, v0_W * (t_sit - t0));
+  }
+  t_prev_end = t0;
+  initialised = true;
+  velocity_prior_ok = true;
+  while (!radar.empty() && radar.front().t < t0) radar.pop_front();
+  anchor_R0_ = R0;
+  bias_init_g_ = bg;
+  return run_window(t0, t_b, scan, true, diag);
+}
+
+}  // namespace trail::estimator

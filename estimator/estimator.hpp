@@ -1,0 +1,127 @@
+#pragma once
+// trail::estimator::Estimator - the embeddable TRaIL-Odom odometry.
+//
+// Feed IMU samples, radar frames and LiDAR scans in time order (each stream on its own);
+// every LiDAR scan closes a window [t_end,k-1, t_end,k) that is processed as soon as IMU
+// data cover t_end,k (DESIGN.md section 5). process() returns the per-scan results that
+// became ready. Nothing aborts a run: bad input is rejected with a message, degraded windows
+// are recorded in the diagnostics.
+//
+// Thread-safety: an Estimator is not thread-safe; feed and read it from one thread (or guard
+// it). Separate Estimator objects share nothing. The solver may use Options::num_threads
+// worker threads internally.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "estimator/options.hpp"
+#include "sensors/types.hpp"
+
+namespace trail::spline {
+struct SplitSpline;
+}
+
+namespace trail::estimator {
+
+/// Per-scan diagnostics (one row of diagnostics.csv).
+struct ScanDiagnostics {
+  std::int64_t scan_id = 0;
+  double t = 0.0;                 ///< window end t_end,k [s]
+  std::string window_mode;        ///< what was solved: mode name, "lio", "rio", "imu", "startup"
+  std::string status = "ok";      ///< "ok", "startup", "degraded_lio", "degraded_rio", "imu_only", "skipped"
+  std::string message;            ///< human-readable reason when not "ok"
+  int d = 0;                      ///< weak subspace dimension
+  double lambda[3] = {0, 0, 0};   ///< eigenvalues of N
+  int normals = 0;
+  double sphericity = 0.0;
+  double gamma_raw = 1.0;
+  double gamma_applied = 1.0;
+  bool coverage_ok = false;
+  double cond_M = 0.0;
+  int radar_frames = 0;
+  int radar_points = 0;
+  int radar_inliers = 0;
+  int radar_dropped_late = 0;
+  bool radar_ransac = false;
+  int lidar_points = 0;
+  int lidar_dropped_overlap = 0;
+  double alpha_min = 1.0, alpha_mean = 1.0, alpha_max = 1.0;
+  double prior_pos_info_trace = 0.0;
+  int plane_matches = 0;
+  int iterations = 0;
+  double final_cost = 0.0;
+  // Stage times [ms].
+  double ms_ri_init = 0.0, ms_reweight = 0.0, ms_optimisation = 0.0, ms_mapping = 0.0,
+         ms_total = 0.0;
+};
+
+/// One solver iteration, for `run --profile`.
+struct IterationRecord {
+  std::int64_t scan_id = 0;
+  std::string stage;  ///< "ri_init" or "joint/<round>"
+  int iteration = 0;
+  double cost = 0.0, step_norm = 0.0, damping = 0.0;
+  int residuals = 0;
+  double ms_evaluate = 0.0, ms_assemble = 0.0, ms_factorise = 0.0, ms_solve = 0.0,
+         ms_update = 0.0;
+};
+
+struct ScanResult {
+  bool has_pose = false;               ///< false for scans consumed by start-up
+  double t = 0.0;                      ///< t_end,k [s]
+  sensors::Transform T_W_I;            ///< pose at t_end,k, emitted right after the solve
+  Eigen::Vector3d v_W = Eigen::Vector3d::Zero();  ///< [m/s]
+  Eigen::Vector3d b_g = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b_a = Eigen::Vector3d::Zero();
+  ScanDiagnostics diag;
+};
+
+/// Result of feeding one measurement.
+struct InputStatus {
+  bool accepted = true;
+  std::string message;  ///< why it was rejected
+};
+
+/// Counters over the whole run.
+struct RunCounters {
+  std::int64_t imu_rejected = 0, radar_rejected = 0, lidar_rejected = 0;
+  std::int64_t radar_frames_used = 0, radar_frames_dropped_late = 0;
+  std::int64_t scans_processed = 0, scans_failed = 0;
+};
+
+class Estimator {
+ public:
+  /// Throws std::invalid_argument if the options are invalid (message names the field).
+  Estimator(const Options& options, const sensors::Calibration& calibration);
+  ~Estimator();
+  Estimator(const Estimator&) = delete;
+  Estimator& operator=(const Estimator&) = delete;
+
+  InputStatus add_imu(const sensors::ImuSample& sample);
+  InputStatus add_radar(sensors::RadarFrame frame);
+  InputStatus add_lidar(sensors::LidarScan scan);
+
+  /// Processes every window whose data are complete; returns their results in order.
+  std::vector<ScanResult> process();
+  /// Processes what is left at the end of a recording (windows covered by IMU data).
+  std::vector<ScanResult> finish();
+
+  /// The trajectory so far (valid range: [t_min(), t_max())).
+  const spline::SplitSpline& trajectory() const;
+  /// T_W_I at t if the spline covers t.
+  bool pose_at(double t, sensors::Transform* T_W_I) const;
+  bool initialised() const;
+  const RunCounters& counters() const;
+  /// Per-iteration solver log (only filled when enable_profile(true)).
+  void enable_profile(bool on);
+  const std::vector<IterationRecord>& iteration_log() const;
+  /// Start-up notes and warnings, in order.
+  const std::vector<std::string>& notes() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace trail::estimator

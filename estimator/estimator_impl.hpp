@@ -1,0 +1,127 @@
+#pragma once
+// Private state of Estimator (internal to trail_estimator; not installed).
+#include <chrono>
+#include <deque>
+#include <limits>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "estimator/estimator.hpp"
+#include "estimator/window_steps.hpp"
+#include "frontend/frontend.hpp"
+#include "solver/marginalization.hpp"
+#include "solver/solver.hpp"
+#include "spline/spline.hpp"
+
+namespace trail::estimator {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+namespace detail {
+
+inline double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+using Clock = std::chrono::steady_clock;
+
+inline bool finite(const Vector3d& v) { return v.allFinite(); }
+
+inline frontend::Mode weighting_mode(Mode m) {
+  switch (m) {
+    case Mode::kLio: return frontend::Mode::lio;
+    case Mode::kFixed: return frontend::Mode::fixed;
+    case Mode::kAlpha: return frontend::Mode::alpha;
+    case Mode::kGamma: return frontend::Mode::gamma;
+    case Mode::kFull: return frontend::Mode::full;
+    case Mode::kRio: return frontend::Mode::fixed;
+  }
+  return frontend::Mode::fixed;
+}
+
+/// Identity of a kept prior block, so the prior survives control-point reallocation and the
+/// hand-over b_k -> b_{k-1}.
+struct BlockTag {
+  enum Kind { kRot, kPos, kBg, kBa } kind;
+  int index = 0;
+};
+
+}  // namespace detail
+struct Estimator::Impl {
+  Options opt;
+  sensors::Calibration calib;
+  spline::Extrinsic T_I_L, T_I_R;
+  Matrix3d R_L_R;
+  Vector3d g_W;
+  WindowWeights weights;
+
+  std::deque<sensors::ImuSample> imu;
+  std::deque<sensors::RadarFrame> radar;
+  std::deque<sensors::LidarScan> scans;
+  double last_imu_t = -std::numeric_limits<double>::infinity();
+  double last_radar_t = -std::numeric_limits<double>::infinity();
+  double last_scan_t = -std::numeric_limits<double>::infinity();
+
+  bool initialised = false;
+  double t_prev_end = 0.0;
+  std::unique_ptr<spline::SplitSpline> traj;
+  Vector3d bg = Vector3d::Zero(), ba = Vector3d::Zero();
+  Vector3d bg_prev = Vector3d::Zero(), ba_prev = Vector3d::Zero();
+  solver::PriorFactor prior;
+  std::vector<detail::BlockTag> prior_tags;
+  bool need_reanchor = false;
+  bool velocity_prior_ok = false;
+  frontend::LocalMap map;
+  solver::Solver solver;
+  std::mt19937_64 rng{0x7a11u};
+
+  Matrix3d anchor_R0_ = Matrix3d::Identity();  ///< R(t0) at start-up (yaw anchor)
+  Vector3d bias_init_g_ = Vector3d::Zero();     ///< b_g from the still period
+
+  RunCounters counters;
+  int pending_dropped_late = 0;
+  bool profile = false;
+  std::vector<IterationRecord> iteration_log;
+  std::vector<std::string> notes;
+
+  Impl(const Options& o, const sensors::Calibration& c)
+      : opt(o), calib(c), map(map_options(o)), solver(solver_options(o, 1)) {
+    T_I_L.R = c.T_I_L.R;
+    T_I_L.t = c.T_I_L.t;
+    T_I_R.R = c.T_I_R.R;
+    T_I_R.t = c.T_I_R.t;
+    R_L_R = c.T_I_L.R.transpose() * c.T_I_R.R;
+    g_W = Vector3d(0.0, 0.0, -c.gravity);
+    weights = nominal_weights(o, c);
+  }
+
+  static frontend::LocalMapOptions map_options(const Options& o) {
+    frontend::LocalMapOptions m;
+    m.radius_m = o.map_radius_m;
+    m.min_point_spacing_m = o.map_voxel_m;
+    return m;
+  }
+  static solver::SolverOptions solver_options(const Options& o, int max_iterations) {
+    solver::SolverOptions s;
+    s.max_iterations = std::max(1, max_iterations);
+    s.function_tolerance = o.relative_cost_tolerance;
+    s.parameter_tolerance = o.step_tolerance;
+    s.num_threads = o.num_threads;
+    return s;
+  }
+
+  // ---------------------------------------------------------------------------------
+  std::vector<ScanResult> process(bool at_end);
+  ScanResult startup(double t0, double t_b, const sensors::LidarScan* scan);
+  ScanResult run_window(double t_a, double t_b, const sensors::LidarScan* scan, bool first,
+                        ScanDiagnostics diag);
+  solver::SolverResult solve(solver::Problem& P, int iterations, std::int64_t scan_id,
+                             const std::string& stage);
+  void rebind_prior();
+  void extend_spline(double t_a, double t_b);
+  void prune(double t_keep);
+};
+
+}  // namespace trail::estimator

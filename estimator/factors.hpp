@@ -1,0 +1,50 @@
+#pragma once
+// Residual blocks of the odometry window: thin adaptors from the spline residual functions
+// (spline/residuals.hpp) to the solver's ResidualBlock interface. Internal to
+// trail_estimator. Block order of every spline factor: the 4 rotation control points
+// c_s..c_{s+3}, then (where the residual depends on position) the 4 position control points,
+// then the bias - the Jacobian column order of solver::ResidualBlock::evaluate().
+#include <memory>
+#include <vector>
+
+#include "solver/problem.hpp"
+#include "spline/residuals.hpp"
+
+namespace trail::estimator {
+
+/// Registers the rotation (and position) control points c_s..c_{s+3} of traj in problem and
+/// returns their ids, rotations first.
+std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, spline::SplitSpline& traj,
+                                           int s, bool with_position);
+
+std::unique_ptr<solver::ResidualBlock> make_gyro_factor(const spline::SplitSpline& traj, double t,
+                                                        const Eigen::Vector3d& gyro,
+                                                        const Eigen::Vector3d* b_g);
+std::unique_ptr<solver::ResidualBlock> make_accel_factor(const spline::SplitSpline& traj, double t,
+                                                         const Eigen::Vector3d& acc,
+                                                         const Eigen::Vector3d& g_W,
+                                                         const Eigen::Vector3d* b_a);
+std::unique_ptr<solver::ResidualBlock> make_doppler_factor(const spline::SplitSpline& traj,
+                                                           double t,
+                                                           const spline::Extrinsic& T_I_R,
+                                                           const Eigen::Vector3d& l_R,
+                                                           double doppler);
+std::unique_ptr<solver::ResidualBlock> make_point_plane_factor(const spline::SplitSpline& traj,
+                                                               double t,
+                                                               const spline::Extrinsic& T_I_L,
+                                                               const Eigen::Vector3d& p_L,
+                                                               const Eigen::Vector3d& n_W,
+                                                               const Eigen::Vector3d& q_W);
+/// r = b_k - b_{k-1}; blocks (b_k, b_{k-1}).
+std::unique_ptr<solver::ResidualBlock> make_bias_walk_factor(const Eigen::Vector3d* b_k,
+                                                             const Eigen::Vector3d* b_km1);
+/// r = b - b0; block (b).
+std::unique_ptr<solver::ResidualBlock> make_bias_prior_factor(const Eigen::Vector3d* b,
+                                                              const Eigen::Vector3d& b0);
+/// Gauge anchors of window 1 (DESIGN.md section 5): r = p(t0) - p0 (3 rows) and
+/// r = e_z^T Log(R(t0) R_ref^T) (1 row, world yaw). Blocks: 4 rot + 4 pos at s = seg(t0).
+std::unique_ptr<solver::ResidualBlock> make_anchor_factor(const spline::SplitSpline& traj,
+                                                          double t0, const Eigen::Vector3d& p0,
+                                                          const Eigen::Matrix3d& R_ref);
+
+}  // namespace trail::estimator

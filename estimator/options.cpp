@@ -1,0 +1,83 @@
+#include "estimator/options.hpp"
+
+#include <cmath>
+
+namespace trail::estimator {
+
+const char* to_string(Mode m) {
+  switch (m) {
+    case Mode::kLio: return "lio";
+    case Mode::kFixed: return "fixed";
+    case Mode::kAlpha: return "alpha";
+    case Mode::kGamma: return "gamma";
+    case Mode::kFull: return "full";
+    case Mode::kRio: return "rio";
+  }
+  return "unknown";
+}
+
+bool parse_mode(const std::string& s, Mode* m) {
+  for (Mode c : {Mode::kLio, Mode::kFixed, Mode::kAlpha, Mode::kGamma, Mode::kFull, Mode::kRio}) {
+    if (s == to_string(c)) {
+      *m = c;
+      return true;
+    }
+  }
+  return false;
+}
+
+namespace {
+bool positive(double v) { return std::isfinite(v) && v > 0.0; }
+bool fail(std::string* why, const char* field, const char* rule) {
+  if (why) *why = std::string("Options.") + field + " " + rule;
+  return false;
+}
+}  // namespace
+
+bool Options::is_valid(std::string* why) const {
+#define TRAIL_REQUIRE_POSITIVE(f) \
+  if (!positive(f)) return fail(why, #f, "must be a positive finite number");
+  TRAIL_REQUIRE_POSITIVE(knot_dt_s)
+  TRAIL_REQUIRE_POSITIVE(rio_window_s)
+  TRAIL_REQUIRE_POSITIVE(gyro_model_sigma)
+  TRAIL_REQUIRE_POSITIVE(accel_model_sigma)
+  TRAIL_REQUIRE_POSITIVE(doppler_sigma)
+  TRAIL_REQUIRE_POSITIVE(lidar_sigma)
+  TRAIL_REQUIRE_POSITIVE(radar_weight_scale)
+  TRAIL_REQUIRE_POSITIVE(doppler_cauchy_scale)
+  TRAIL_REQUIRE_POSITIVE(lidar_huber_scale)
+  TRAIL_REQUIRE_POSITIVE(gyro_bias_prior_sigma)
+  TRAIL_REQUIRE_POSITIVE(accel_bias_prior_sigma)
+  TRAIL_REQUIRE_POSITIVE(anchor_sigma)
+  TRAIL_REQUIRE_POSITIVE(delta_v_mps)
+  TRAIL_REQUIRE_POSITIVE(ransac_threshold_mps)
+  TRAIL_REQUIRE_POSITIVE(cond_max)
+  TRAIL_REQUIRE_POSITIVE(min_range_m)
+  TRAIL_REQUIRE_POSITIVE(max_range_m)
+  TRAIL_REQUIRE_POSITIVE(normal_voxel_m)
+  TRAIL_REQUIRE_POSITIVE(residual_voxel_m)
+  TRAIL_REQUIRE_POSITIVE(map_voxel_m)
+  TRAIL_REQUIRE_POSITIVE(map_radius_m)
+  TRAIL_REQUIRE_POSITIVE(relative_cost_tolerance)
+  TRAIL_REQUIRE_POSITIVE(step_tolerance)
+  TRAIL_REQUIRE_POSITIVE(still_duration_s)
+  TRAIL_REQUIRE_POSITIVE(still_max_gyro_rads)
+  TRAIL_REQUIRE_POSITIVE(still_max_acc_std_mps2)
+#undef TRAIL_REQUIRE_POSITIVE
+  if (!(tau > 0.0 && tau < 1.0)) return fail(why, "tau", "must be in (0, 1)");
+  if (!(eta >= 0.0 && std::isfinite(eta))) return fail(why, "eta", "must be >= 0");
+  if (max_range_m <= min_range_m) return fail(why, "max_range_m", "must exceed min_range_m");
+  if (min_radar_inliers < 1) return fail(why, "min_radar_inliers", "must be >= 1");
+  if (min_plane_matches < 1) return fail(why, "min_plane_matches", "must be >= 1");
+  if (max_plane_residuals < min_plane_matches)
+    return fail(why, "max_plane_residuals", "must be >= min_plane_matches");
+  if (min_normals < 3) return fail(why, "min_normals", "must be >= 3");
+  if (ri_max_iterations < 0) return fail(why, "ri_max_iterations", "must be >= 0");
+  if (association_rounds < 1) return fail(why, "association_rounds", "must be >= 1");
+  if (lm_iterations_per_round < 1) return fail(why, "lm_iterations_per_round", "must be >= 1");
+  if (num_threads < 1) return fail(why, "num_threads", "must be >= 1");
+  if (rio_window_s < knot_dt_s) return fail(why, "rio_window_s", "must be >= knot_dt_s");
+  return true;
+}
+
+}  // namespace trail::estimator

@@ -1,0 +1,78 @@
+#pragma once
+// The one Options struct of the odometry (DESIGN.md sections 4 and 5). Every weight is given
+// as a sigma; every field carries its unit. Defaults are the paper's and the project's single
+// frozen nominal weight set (chosen once on the `building` scene; never tuned per scene or
+// per mode).
+#include <string>
+
+namespace trail::estimator {
+
+/// Radar weighting modes (DESIGN.md section 5, step 6). `rio` runs without LiDAR in fixed
+/// windows.
+enum class Mode { kLio, kFixed, kAlpha, kGamma, kFull, kRio };
+
+const char* to_string(Mode m);
+/// Parses "lio", "fixed", "alpha", "gamma", "full", "rio"; false if unknown.
+bool parse_mode(const std::string& s, Mode* m);
+
+struct Options {
+  Mode mode = Mode::kFull;
+
+  // --- trajectory -------------------------------------------------------------------
+  double knot_dt_s = 0.02;  ///< [s] spline knot spacing
+  double rio_window_s = 0.1;  ///< [s] window length in `rio` mode
+
+  // --- nominal weights (sigmas) -----------------------------------------------------
+  // IMU densities come from the calibration; these are the model-error floors that a
+  // 0.02 s spline needs because it cannot follow gait impacts.
+  double gyro_model_sigma = 0.02;    ///< [rad/s] added in quadrature to the white noise
+  double accel_model_sigma = 0.25;   ///< [m/s^2]
+  double doppler_sigma = 0.1;        ///< [m/s]
+  double lidar_sigma = 0.05;         ///< [m]
+  double radar_weight_scale = 1.0;   ///< multiplies w_R (the `fixed-best` comparison)
+  double doppler_cauchy_scale = 3.0; ///< Cauchy loss scale [Doppler sigmas]
+  double lidar_huber_scale = 2.0;    ///< Huber loss scale [LiDAR sigmas]
+  double gyro_bias_prior_sigma = 0.01;   ///< [rad/s] start-up prior on b_g
+  double accel_bias_prior_sigma = 0.1;   ///< [m/s^2] start-up prior on b_a
+  double anchor_sigma = 1e-6;            ///< p(t0) and yaw(t0) anchors [m], [rad]
+  bool marginalize_doppler_nominal = false;  ///< marginalise Doppler with w_R, not w_R*
+
+  // --- radar -----------------------------------------------------------------------
+  double delta_v_mps = 0.3;       ///< velocity gate of the outlier filter [m/s]
+  int min_radar_inliers = 5;      ///< below: LIO for the window
+  double ransac_threshold_mps = 0.15;  ///< RANSAC ego-velocity inlier threshold [m/s]
+
+  // --- degeneracy and weighting (paper defaults) -------------------------------------
+  double tau = 0.2;        ///< weak-direction eigenvalue ratio
+  double cond_max = 30.0;  ///< LOS coverage threshold on cond(M) for d = 2
+  double eta = 2.0;        ///< alpha sharpness
+  int min_normals = 50;    ///< fewer: no LiDAR geometry this window
+
+  // --- LiDAR -------------------------------------------------------------------------
+  double min_range_m = 0.5;
+  double max_range_m = 60.0;
+  double normal_voxel_m = 0.5;     ///< subsample for scan normals (one per voxel)
+  double residual_voxel_m = 0.4;   ///< subsample for point-to-plane residuals
+  int max_plane_residuals = 2000;  ///< cap on point-to-plane residuals per window
+  int min_plane_matches = 30;      ///< below: RIO for the window
+  double map_voxel_m = 0.2;        ///< local-map voxel size
+  double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
+
+  // --- solve -------------------------------------------------------------------------
+  int ri_max_iterations = 5;
+  int association_rounds = 3;
+  int lm_iterations_per_round = 4;
+  double relative_cost_tolerance = 1e-6;
+  double step_tolerance = 1e-6;
+  int num_threads = 1;  ///< threads for the solver's assembly (1 = serial path)
+
+  // --- start-up ----------------------------------------------------------------------
+  double still_duration_s = 1.0;        ///< standstill needed before the first window
+  double still_max_gyro_rads = 0.05;    ///< max |gyro| while still [rad/s]
+  double still_max_acc_std_mps2 = 0.2;  ///< max std of |acc| while still [m/s^2]
+
+  /// True if every field is in range; otherwise *why names the first bad field.
+  bool is_valid(std::string* why) const;
+};
+
+}  // namespace trail::estimator

@@ -1,0 +1,433 @@
+// One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order.
+#include <algorithm>
+#include <cmath>
+
+#include "estimator/estimator_impl.hpp"
+#include "estimator/factors.hpp"
+#include "spline/residuals.hpp"
+#include "spline/so3.hpp"
+
+namespace trail::estimator {
+
+using namespace detail;
+
+namespace {
+
+struct DopplerObs {
+  double t;
+  Eigen::Vector3d l_R;
+  double doppler;
+};
+
+struct PlanePoint {
+  double t;
+  Eigen::Vector3d p_L;
+};
+
+}  // namespace
+
+solver::SolverResult Estimator::Impl::solve(solver::Problem& P, int iterations,
+                                            std::int64_t scan_id, const std::string& stage) {
+  solver::SolverOptions so = solver_options(opt, iterations);
+  so.log_iterations = profile;
+  solver.set_options(so);
+  solver::SolverResult r = solver.solve(P);
+  if (profile) {
+    for (const auto& it : r.iterations_log) {
+      IterationRecord rec;
+      rec.scan_id = scan_id;
+      rec.stage = stage;
+      rec.iteration = it.iteration;
+      rec.cost = it.cost;
+      rec.step_norm = it.step_norm;
+      rec.damping = it.damping;
+      rec.residuals = int(P.num_residuals());
+      rec.ms_evaluate = it.evaluate_ms;
+      rec.ms_assemble = it.assemble_ms;
+      rec.ms_factorise = it.factorize_ms;
+      rec.ms_solve = it.solve_ms;
+      rec.ms_update = it.update_ms;
+      iteration_log.push_back(rec);
+    }
+  }
+  return r;
+}
+
+void Estimator::Impl::rebind_prior() {
+  if (prior.empty()) return;
+  std::vector<double*> data;
+  data.reserve(prior_tags.size());
+  for (const auto& tag : prior_tags) {
+    switch (tag.kind) {
+      case BlockTag::kRot: data.push_back(traj->rot.cp(tag.index).data()); break;
+      case BlockTag::kPos: data.push_back(traj->pos.cp(tag.index).data()); break;
+      case BlockTag::kBg: data.push_back(bg_prev.data()); break;
+      case BlockTag::kBa: data.push_back(ba_prev.data()); break;
+    }
+  }
+  prior.rebind(data);
+}
+
+void Estimator::Impl::extend_spline(double t_a, double t_b) {
+  // New control points from the IMU integrated from the previous window's end state
+  // (DESIGN.md 5, time), control point i sitting at t_{i-1}.
+  if (traj->contains(t_b)) return;
+  NavState x0;
+  x0.R = traj->rot.rotation(t_a);
+  x0.p = traj->pos.position(t_a);
+  x0.v = traj->pos.velocity(t_a);
+  std::vector<double> times;
+  std::size_t n = traj->size();
+  while (traj->t0() + (double(n) - 3.0) * traj->dt() <= t_b) {
+    times.push_back(std::max(t_a, traj->t0() + (double(n) - 1.0) * traj->dt()));
+    ++n;
+  }
+  const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times);
+  for (const auto& x : xs) traj->push_back(so3::orthonormalize(x.R), x.p);
+}
+
+ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
+                                       bool first, ScanDiagnostics diag) {
+  const auto t_start = Clock::now();
+  diag.t = t_b;
+  diag.radar_dropped_late = pending_dropped_late;
+  pending_dropped_late = 0;
+  const frontend::Mode wmode = weighting_mode(opt.mode);
+  const bool use_radar_mode = opt.mode != Mode::kLio;
+
+  // 1. Extend both splines to cover t_b.
+  if (!first) {
+    bg_prev = bg;
+    ba_prev = ba;
+  }
+  extend_spline(t_a, t_b);
+  rebind_prior();
+  const int s_b = traj->rot.segment(t_b).s;
+  const int s_a = traj->rot.segment(t_a).s;
+
+  // Window data, half-open [t_a, t_b).
+  std::vector<const sensors::ImuSample*> imu_w;
+  for (const auto& m : imu)
+    if (m.t >= t_a && m.t < t_b) imu_w.push_back(&m);
+  std::vector<sensors::RadarFrame> frames;
+  while (!radar.empty() && radar.front().t < t_b) {
+    if (radar.front().t >= t_a) frames.push_back(std::move(radar.front()));
+    radar.pop_front();
+  }
+  diag.radar_frames = int(frames.size());
+
+  // 2. Radar outlier filter: predicted v_R on the IMU-propagated spline at each frame's own
+  // time; RANSAC ego-velocity when no usable prediction exists.
+  std::vector<DopplerObs> dop;
+  for (const auto& f : frames) {
+    diag.radar_points += int(f.detections.size());
+    frontend::RadarFilterResult fr;
+    if (velocity_prior_ok && traj->contains(f.t)) {
+      frontend::RadarFilterOptions ro;
+      ro.delta_v_mps = opt.delta_v_mps;
+      fr = frontend::filterByVelocity(f.detections, spline::radar_velocity(*traj, f.t, T_I_R), ro);
+    } else {
+      frontend::EgoVelocityOptions eo;
+      eo.inlier_threshold_mps = opt.ransac_threshold_mps;
+      const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, rng, eo);
+      diag.radar_ransac = true;
+      if (ev.ok) {
+        for (std::size_t j : ev.inliers) {
+          Eigen::Vector3d l;
+          if (frontend::lineOfSight(f.detections[j], 1e-3, &l)) {
+            fr.inliers.push_back(j);
+            fr.los_R.push_back(l);
+          }
+        }
+      }
+    }
+    for (std::size_t k = 0; k < fr.inliers.size(); ++k)
+      dop.push_back({f.t, fr.los_R[k], f.detections[fr.inliers[k]].doppler});
+  }
+  diag.radar_inliers = int(dop.size());
+  counters.radar_frames_used += std::int64_t(frames.size());
+  bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
+
+  // Biases of this window; the previous window's biases are b_{k-1} in the prior.
+  auto add_base = [&](solver::Problem& P, const std::vector<double>* doppler_scale) {
+    const solver::BlockId id_bg = P.add_vector_block(&bg);
+    const solver::BlockId id_ba = P.add_vector_block(&ba);
+    for (const auto* m : imu_w) {
+      const int s = traj->rot.segment(m->t).s;
+      auto rot = spline_blocks(P, *traj, s, false);
+      rot.push_back(id_bg);
+      P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg), rot,
+                     solver::ResidualWeight(weights.gyro));
+      auto all = spline_blocks(P, *traj, s, true);
+      all.push_back(id_ba);
+      P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba), all,
+                     solver::ResidualWeight(weights.accel));
+    }
+    if (radar_on) {
+      for (std::size_t j = 0; j < dop.size(); ++j) {
+        const int s = traj->rot.segment(dop[j].t).s;
+        const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
+        P.add_residual(make_doppler_factor(*traj, dop[j].t, T_I_R, dop[j].l_R, dop[j].doppler),
+                       spline_blocks(P, *traj, s, true),
+                       solver::ResidualWeight(weights.doppler, sc,
+                                              solver::Loss::cauchy(opt.doppler_cauchy_scale)));
+      }
+    }
+    const double T_k = std::max(t_b - t_a, 1e-3);
+    if (first || need_reanchor) {
+      const int s0 = traj->rot.segment(t_a).s;
+      const double w_anchor = 1.0 / (opt.anchor_sigma * opt.anchor_sigma);
+      const Vector3d p0 = first ? Vector3d::Zero() : traj->pos.position(t_a);
+      const Matrix3d R_ref = first ? anchor_R0_ : traj->rot.rotation(t_a);
+      P.add_residual(make_anchor_factor(*traj, t_a, p0, R_ref), spline_blocks(P, *traj, s0, true),
+                     solver::ResidualWeight(first ? w_anchor : 1e6));
+      const Vector3d bg0 = first ? bias_init_g_ : bg;
+      const Vector3d ba0 = first ? Vector3d::Zero() : ba;
+      P.add_residual(make_bias_prior_factor(&bg, bg0), {id_bg},
+                     solver::ResidualWeight(1.0 / std::pow(opt.gyro_bias_prior_sigma, 2)));
+      P.add_residual(make_bias_prior_factor(&ba, ba0), {id_ba},
+                     solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
+    }
+    if (!first && !prior.empty()) {
+      prior.add_to(P);
+      const solver::BlockId id_bgp = P.add_vector_block(&bg_prev);
+      const solver::BlockId id_bap = P.add_vector_block(&ba_prev);
+      P.add_residual(make_bias_walk_factor(&bg, &bg_prev), {id_bg, id_bgp},
+                     solver::ResidualWeight(1.0 / (weights.gyro_bias_rw_density2 * T_k)));
+      P.add_residual(make_bias_walk_factor(&ba, &ba_prev), {id_ba, id_bap},
+                     solver::ResidualWeight(1.0 / (weights.accel_bias_rw_density2 * T_k)));
+    }
+  };
+
+  // 3. RI initialisation: IMU + Doppler (nominal w_R) + prior.
+  const auto t_ri = Clock::now();
+  bool ok = true;
+  {
+    solver::Problem P;
+    add_base(P, nullptr);
+    const auto r = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id,
+                         "ri_init");
+    diag.iterations += r.iterations;
+    diag.final_cost = r.final_cost;
+    if (!r.usable()) {
+      ok = false;
+      diag.message = std::string("RI initialisation: ") + r.message;
+    }
+  }
+  diag.ms_ri_init = ms_since(t_ri);
+
+  // 4. Degeneracy diagnosis on the scan deskewed with the RI spline, at t_b, LiDAR frame.
+  const auto t_rw = Clock::now();
+  std::vector<PlanePoint> plane_pts;   // residual candidates
+  std::vector<PlanePoint> map_pts;     // map update set
+  frontend::Degeneracy deg;
+  if (scan) {
+    std::vector<sensors::LidarPoint> in_window;
+    in_window.reserve(scan->points.size());
+    for (const auto& pt : scan->points) {
+      if (pt.t < t_a || pt.t >= t_b || !pt.p_L.allFinite()) {
+        ++diag.lidar_dropped_overlap;
+        continue;
+      }
+      in_window.push_back(pt);
+    }
+    frontend::PreprocessOptions po;
+    po.min_range_m = opt.min_range_m;
+    po.max_range_m = opt.max_range_m;
+    po.voxel_m = opt.map_voxel_m;
+    const std::vector<sensors::LidarPoint> base = frontend::preprocess(in_window, po);
+    diag.lidar_points = int(base.size());
+    const Matrix3d R_b = traj->rot.rotation(t_b);
+    const Vector3d p_b = traj->pos.position(t_b);
+    std::vector<Eigen::Vector3d> p_Lb;
+    p_Lb.reserve(base.size());
+    for (const auto& pt : base) {
+      const Vector3d x_W = lidar_point_world(*traj, pt.t, T_I_L, pt.p_L.cast<double>());
+      p_Lb.push_back(T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t));
+      map_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    }
+    frontend::NormalOptions no;
+    no.sample_voxel_m = opt.normal_voxel_m;
+    const frontend::ScanNormals normals = frontend::estimateScanNormals(p_Lb, no);
+    frontend::DegeneracyOptions dopt;
+    dopt.tau = opt.tau;
+    dopt.min_normals = std::size_t(opt.min_normals);
+    deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
+    diag.normals = int(deg.num_normals);
+    const auto sel = frontend::capPoints(frontend::voxelDownsample(base, opt.residual_voxel_m),
+                                         std::size_t(opt.max_plane_residuals));
+    for (const auto& pt : sel) plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
+  }
+  diag.d = deg.d;
+  for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
+  diag.sphericity = deg.sphericity;
+
+  // 5-6. LOS coverage and weights, computed once after RI initialisation.
+  std::vector<Eigen::Vector3d> los;
+  los.reserve(dop.size());
+  for (const auto& o : dop) los.push_back(o.l_R);
+  frontend::WeightOptions wo;
+  wo.eta = opt.eta;
+  wo.max_cond_M = opt.cond_max;
+  const frontend::RadarWeights rw = frontend::computeRadarWeights(deg, R_L_R, los, wo);
+  std::vector<double> dscale(dop.size(), 1.0);
+  for (std::size_t j = 0; j < dop.size(); ++j) dscale[j] = rw.scale(wmode, j);
+  diag.gamma_raw = deg.valid ? rw.gamma_raw : 1.0;
+  diag.gamma_applied = (wmode == frontend::Mode::gamma || wmode == frontend::Mode::full) ? rw.gamma_applied : 1.0;
+  diag.coverage_ok = rw.coverage_ok;
+  diag.cond_M = rw.cond_M;
+  if (wmode == frontend::Mode::alpha || wmode == frontend::Mode::full) {
+    diag.alpha_min = rw.alpha_min;
+    diag.alpha_mean = rw.alpha_mean;
+    diag.alpha_max = rw.alpha_max;
+  }
+  diag.ms_reweight = ms_since(t_rw);
+
+  // 7. Joint solve with plane re-association.
+  const auto t_opt = Clock::now();
+  const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
+  std::unique_ptr<solver::Problem> last;
+  int matches = 0;
+  for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
+    auto P = std::make_unique<solver::Problem>();
+    add_base(*P, &dscale);
+    matches = 0;
+    if (lidar_possible) {
+      std::vector<Eigen::Vector3d> x_W(plane_pts.size());
+      for (std::size_t i = 0; i < plane_pts.size(); ++i)
+        x_W[i] = lidar_point_world(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L);
+      const auto assoc = map.associate(x_W);
+      std::vector<std::size_t> good;
+      for (std::size_t i = 0; i < assoc.size(); ++i) {
+        if (!assoc[i]) continue;
+        const double r = assoc[i]->n_W.dot(x_W[i] - assoc[i]->q_W);
+        if (std::abs(r) <= 0.5) good.push_back(i);
+      }
+      matches = int(good.size());
+      if (matches >= opt.min_plane_matches) {
+        for (std::size_t i : good) {
+          const int s = traj->rot.segment(plane_pts[i].t).s;
+          P->add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
+                                                  assoc[i]->n_W, assoc[i]->q_W),
+                          spline_blocks(*P, *traj, s, true),
+                          solver::ResidualWeight(weights.lidar, 1.0,
+                                                 solver::Loss::huber(opt.lidar_huber_scale)));
+        }
+      } else {
+        matches = 0;
+      }
+    }
+    const bool has_work = matches > 0 || radar_on || round == 0;
+    if (!has_work) break;
+    const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
+                         "joint/" + std::to_string(round));
+    diag.iterations += r.iterations;
+    diag.final_cost = r.final_cost;
+    if (!r.usable()) {
+      ok = false;
+      diag.message = std::string("joint solve: ") + r.message;
+    }
+    last = std::move(P);
+    if (matches == 0) break;  // nothing to re-associate
+    if (r.converged() && r.iterations <= 1) break;
+  }
+  diag.plane_matches = matches;
+  const bool lidar_on = matches > 0;
+  if (first) {
+    diag.window_mode = "startup";
+  } else if (lidar_on && radar_on) {
+    diag.window_mode = to_string(opt.mode);
+  } else if (lidar_on) {
+    diag.window_mode = "lio";
+    if (use_radar_mode) {
+      diag.status = "degraded_lio";
+      diag.message = "fewer than " + std::to_string(opt.min_radar_inliers) + " radar inliers";
+    }
+  } else if (radar_on) {
+    diag.window_mode = "rio";
+    if (opt.mode != Mode::kRio) {
+      diag.status = "degraded_rio";
+      diag.message = "fewer than " + std::to_string(opt.min_plane_matches) + " plane matches";
+    }
+  } else {
+    diag.window_mode = "imu";
+    diag.status = "imu_only";
+    diag.message = "no radar inliers and no plane matches: IMU + prior only";
+  }
+
+  // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
+  {
+    std::vector<solver::BlockId> remove;
+    for (int i = s_a; i < s_b; ++i) {
+      const auto id_r = last->find_block(traj->rot.cp(i).data());
+      const auto id_p = last->find_block(traj->pos.cp(i).data());
+      if (id_r >= 0) remove.push_back(id_r);
+      if (id_p >= 0) remove.push_back(id_p);
+    }
+    for (const void* b : {static_cast<const void*>(bg_prev.data()), static_cast<const void*>(ba_prev.data())}) {
+      const auto id = last->find_block(b);
+      if (id >= 0) remove.push_back(id);
+    }
+    solver::MarginalizationResult mr;
+    prior = solver::marginalize(*last, remove, {}, &mr);
+    prior_tags.clear();
+    double pos_trace = 0.0;
+    for (std::size_t i = 0; i < prior.blocks().size(); ++i) {
+      const double* d = prior.blocks()[i].data;
+      BlockTag tag{BlockTag::kRot, 0};
+      bool found = false;
+      for (int c = s_b; c < int(traj->size()) && !found; ++c) {
+        if (d == traj->rot.cp(c).data()) { tag = {BlockTag::kRot, c}; found = true; }
+        else if (d == traj->pos.cp(c).data()) {
+          tag = {BlockTag::kPos, c};
+          found = true;
+          pos_trace += prior.information_trace(int(i));
+        }
+      }
+      if (!found && d == bg.data()) { tag = {BlockTag::kBg, 0}; found = true; }
+      if (!found && d == ba.data()) { tag = {BlockTag::kBa, 0}; found = true; }
+      prior_tags.push_back(tag);
+    }
+    diag.prior_pos_info_trace = pos_trace;
+    need_reanchor = prior.empty();
+    if (!mr.ok) {
+      notes.push_back("window " + std::to_string(diag.scan_id) + ": marginalisation failed: " +
+                      mr.message);
+    }
+  }
+  diag.ms_optimisation = ms_since(t_opt);
+
+  // 9. Map update with the deskewed scan; emit the pose at t_b.
+  const auto t_map = Clock::now();
+  if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) {
+    std::vector<Eigen::Vector3d> pts_W;
+    pts_W.reserve(map_pts.size());
+    for (const auto& pp : map_pts) pts_W.push_back(lidar_point_world(*traj, pp.t, T_I_L, pp.p_L));
+    map.insert(pts_W, traj->pos.position(t_b));
+  }
+  diag.ms_mapping = ms_since(t_map);
+
+  ScanResult res;
+  res.has_pose = true;
+  res.t = t_b;
+  res.T_W_I.R = traj->rot.rotation(t_b);
+  res.T_W_I.t = traj->pos.position(t_b);
+  res.v_W = traj->pos.velocity(t_b);
+  res.b_g = bg;
+  res.b_a = ba;
+  if (!ok || !res.T_W_I.t.allFinite()) {
+    diag.status = "failed";
+    ++counters.scans_failed;
+    velocity_prior_ok = false;
+  } else {
+    velocity_prior_ok = true;
+  }
+  ++counters.scans_processed;
+  t_prev_end = t_b;
+  prune(t_b - 0.5);
+  diag.ms_total = ms_since(t_start);
+  res.diag = diag;
+  return res;
+}
+
+}  // namespace trail::estimator

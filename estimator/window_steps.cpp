@@ -1,0 +1,110 @@
+#include "estimator/window_steps.hpp"
+
+#include <cmath>
+
+#include "frontend/radar_filter.hpp"
+#include "spline/so3.hpp"
+
+namespace trail::estimator {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c) {
+  WindowWeights w;
+  const double f = c.imu_rate_hz;
+  const double sg = c.imu_noise.gyro_noise * std::sqrt(f);
+  const double sa = c.imu_noise.accel_noise * std::sqrt(f);
+  w.gyro = 1.0 / (sg * sg + o.gyro_model_sigma * o.gyro_model_sigma);
+  w.accel = 1.0 / (sa * sa + o.accel_model_sigma * o.accel_model_sigma);
+  w.doppler = o.radar_weight_scale / (o.doppler_sigma * o.doppler_sigma);
+  w.lidar = 1.0 / (o.lidar_sigma * o.lidar_sigma);
+  w.gyro_bias_rw_density2 = c.imu_noise.gyro_bias_rw * c.imu_noise.gyro_bias_rw;
+  w.accel_bias_rw_density2 = c.imu_noise.accel_bias_rw * c.imu_noise.accel_bias_rw;
+  return w;
+}
+
+StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
+                            double t_to) {
+  StillStats s;
+  if (imu.empty() || imu.front().t > t_from + 0.02 || imu.back().t < t_to - 0.02) return s;
+  std::vector<const sensors::ImuSample*> in;
+  for (const auto& m : imu)
+    if (m.t >= t_from && m.t < t_to) in.push_back(&m);
+  if (in.size() < 5) return s;
+  s.covered = true;
+  s.samples = int(in.size());
+  double mean_norm = 0.0;
+  for (const auto* m : in) {
+    s.mean_gyro += m->gyro;
+    s.mean_acc += m->acc;
+    mean_norm += m->acc.norm();
+  }
+  s.mean_gyro /= double(in.size());
+  s.mean_acc /= double(in.size());
+  mean_norm /= double(in.size());
+  double var = 0.0;
+  for (const auto* m : in) {
+    s.max_gyro = std::max(s.max_gyro, (m->gyro - s.mean_gyro).norm());
+    var += std::pow(m->acc.norm() - mean_norm, 2);
+  }
+  s.acc_norm_std = std::sqrt(var / double(in.size()));
+  // A large mean rate is motion too, not bias (MEMS biases are far below 0.05 rad/s).
+  s.max_gyro = std::max(s.max_gyro, s.mean_gyro.norm());
+  return s;
+}
+
+Matrix3d gravity_aligned_rotation(const Vector3d& a) {
+  const double roll = std::atan2(a.y(), a.z());
+  const double pitch = std::atan2(-a.x(), std::sqrt(a.y() * a.y() + a.z() * a.z()));
+  return so3::Exp(Vector3d(0, pitch, 0)) * so3::Exp(Vector3d(roll, 0, 0));
+}
+
+Vector3d initial_velocity_from_radar(const std::deque<sensors::RadarFrame>& radar, double t_from,
+                                     double t_to, const Matrix3d& R_W_I,
+                                     const spline::Extrinsic& T_I_R, std::mt19937_64& rng) {
+  for (auto it = radar.rbegin(); it != radar.rend(); ++it) {
+    if (it->t < t_from || it->t >= t_to) continue;
+    const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(it->detections, rng);
+    if (ev.ok) return R_W_I * (T_I_R.R * ev.v_R);  // lever-arm term ignored at start-up
+  }
+  return Vector3d::Zero();
+}
+
+std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a,
+                                    const NavState& start, const Vector3d& b_g,
+                                    const Vector3d& b_a, const Vector3d& g_W,
+                                    const std::vector<double>& query_times) {
+  std::vector<NavState> out;
+  out.reserve(query_times.size());
+  NavState x = start;
+  double t = t_a;
+  // Index of the sample in effect at t: the last one with m.t <= t (or the first).
+  std::size_t k = 0;
+  while (k + 1 < imu.size() && imu[k + 1].t <= t) ++k;
+  auto step = [&](double t_to) {
+    while (t < t_to) {
+      const double t_next =
+          (k + 1 < imu.size() && imu[k + 1].t > t) ? std::min(t_to, imu[k + 1].t) : t_to;
+      const double dt = t_next - t;
+      if (!imu.empty()) {
+        const Vector3d w = imu[k].gyro - b_g;
+        const Vector3d a_W = x.R * (imu[k].acc - b_a) + g_W;
+        x.p += x.v * dt + 0.5 * a_W * dt * dt;
+        x.v += a_W * dt;
+        x.R = x.R * so3::Exp(w * dt);
+      } else {
+        x.p += x.v * dt;
+      }
+      t = t_next;
+      if (k + 1 < imu.size() && imu[k + 1].t <= t) ++k;
+    }
+  };
+  for (double tq : query_times) {
+    step(tq);
+    out.push_back(x);
+  }
+  return out;
+}
+
+}  // namespace trail::estimator

@@ -1,0 +1,60 @@
+#pragma once
+// Free functions for the steps of a window (internal to trail_estimator).
+#include <deque>
+#include <random>
+#include <vector>
+
+#include "estimator/options.hpp"
+#include "sensors/types.hpp"
+#include "spline/residuals.hpp"
+
+namespace trail::estimator {
+
+/// Nominal weights w = 1/sigma^2 of the frozen set (DESIGN.md section 4). IMU: per-sample
+/// sigma_d = sigma_c sqrt(f_imu) with the model-error floor in quadrature.
+struct WindowWeights {
+  double gyro = 0, accel = 0, doppler = 0, lidar = 0;
+  double gyro_bias_rw_density2 = 0, accel_bias_rw_density2 = 0;  ///< sigma_rw^2 (per s)
+};
+WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c);
+
+/// IMU statistics over [t_from, t_to) for standstill detection.
+struct StillStats {
+  bool covered = false;  ///< IMU samples span the whole interval
+  int samples = 0;
+  Eigen::Vector3d mean_gyro = Eigen::Vector3d::Zero();
+  Eigen::Vector3d mean_acc = Eigen::Vector3d::Zero();
+  double max_gyro = 0;       ///< max |gyro - mean_gyro| [rad/s]
+  double acc_norm_std = 0;   ///< std of |acc| [m/s^2]
+};
+StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
+
+/// Roll/pitch from a mean specific force (level: acc = (0, 0, +g)), yaw 0: R_W_I.
+Eigen::Matrix3d gravity_aligned_rotation(const Eigen::Vector3d& mean_acc_I);
+
+/// World velocity from a RANSAC radar ego-velocity over frames in [t_from, t_to); zero when
+/// no fit succeeds.
+Eigen::Vector3d initial_velocity_from_radar(const std::deque<sensors::RadarFrame>& radar,
+                                            double t_from, double t_to, const Eigen::Matrix3d& R_W_I,
+                                            const spline::Extrinsic& T_I_R, std::mt19937_64& rng);
+
+/// Strapdown integration of the IMU from (R, p, v) at t_a to each query time (sorted, >= t_a).
+/// Between samples the measurement is held; past the last sample the last one is held.
+struct NavState {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+};
+std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a,
+                                    const NavState& start, const Eigen::Vector3d& b_g,
+                                    const Eigen::Vector3d& b_a, const Eigen::Vector3d& g_W,
+                                    const std::vector<double>& query_times);
+
+/// x_W of a LiDAR point at its own time on the spline.
+inline Eigen::Vector3d lidar_point_world(const spline::SplitSpline& traj, double t,
+                                         const spline::Extrinsic& T_I_L,
+                                         const Eigen::Vector3d& p_L) {
+  return traj.rot.rotation(t) * (T_I_L.R * p_L + T_I_L.t) + traj.pos.position(t);
+}
+
+}  // namespace trail::estimator
