@@ -107,28 +107,49 @@ void searchCells(const CellMap& cells, double cell_m, const Eigen::Vector3d& q, 
   const float max_d2 = static_cast<float>(max_dist_m * max_dist_m);
   const Eigen::Vector3i c0 = (q / cell_m).array().floor().cast<int>();
   const int r = std::max(1, static_cast<int>(std::ceil(max_dist_m / cell_m)));
-  // Offsets of q inside its cell, for the ball-box test of neighbouring cells.
-  const Eigen::Vector3d lo = q - c0.cast<double>() * cell_m;  // in [0, cell_m)
-  auto axisGap = [&](int d, int axis) {
+  const Eigen::Vector3d lo = q - c0.cast<double>() * cell_m;  // offset of q in its cell, [0, cell_m)
+  // Squared gap between q and a neighbouring cell along one axis.
+  auto axisGap2 = [&](int d, int axis) {
     if (d == 0) return 0.0;
-    return d > 0 ? (d * cell_m - lo(axis)) : (lo(axis) - (d + 1) * cell_m);
+    const double g = d > 0 ? (d * cell_m - lo(axis)) : (lo(axis) - (d + 1) * cell_m);
+    return g * g;
   };
+  // Cells intersecting the query ball, nearest first: once k points are found, the k-th
+  // distance prunes the remaining cells (usually all but one or two).
+  struct Cand {
+    float gap2;
+    int dx, dy, dz;
+  };
+  constexpr int kMaxCand = 125;  // r <= 2
+  std::array<Cand, kMaxCand> cand;
+  std::vector<Cand> big;
+  Cand* buf = cand.data();
+  const int side = 2 * r + 1;
+  if (side * side * side > kMaxCand) {
+    big.resize(static_cast<std::size_t>(side * side * side));
+    buf = big.data();
+  }
+  int n = 0;
   for (int dx = -r; dx <= r; ++dx) {
-    const double gx = axisGap(dx, 0), gx2 = gx * gx;
+    const double gx2 = axisGap2(dx, 0);
     if (gx2 > max_d2) continue;
     for (int dy = -r; dy <= r; ++dy) {
-      const double gy = axisGap(dy, 1), gxy2 = gx2 + gy * gy;
+      const double gxy2 = gx2 + axisGap2(dy, 1);
       if (gxy2 > max_d2) continue;
       for (int dz = -r; dz <= r; ++dz) {
-        const double gz = axisGap(dz, 2), g2 = gxy2 + gz * gz;
-        if (g2 > top->worst(max_d2)) continue;
-        const auto it = cells.find(detail::packVoxel(c0.x() + dx, c0.y() + dy, c0.z() + dz));
-        if (it == cells.end()) continue;
-        for (const auto& m : it->second.points) {
-          const float d2 = (m - qf).squaredNorm();
-          if (d2 <= top->worst(max_d2) && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, &m);
-        }
+        const double g2 = gxy2 + axisGap2(dz, 2);
+        if (g2 <= max_d2) buf[n++] = Cand{static_cast<float>(g2), dx, dy, dz};
       }
+    }
+  }
+  std::sort(buf, buf + n, [](const Cand& a, const Cand& b) { return a.gap2 < b.gap2; });
+  for (int i = 0; i < n; ++i) {
+    if (buf[i].gap2 > top->worst(max_d2)) break;
+    const auto it = cells.find(detail::packVoxel(c0.x() + buf[i].dx, c0.y() + buf[i].dy, c0.z() + buf[i].dz));
+    if (it == cells.end()) continue;
+    for (const auto& m : it->second.points) {
+      const float d2 = (m - qf).squaredNorm();
+      if (d2 <= max_d2 && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, &m);
     }
   }
 }

@@ -37,10 +37,19 @@ ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const N
   ScanNormals out;
   std::vector<Eigen::Vector3f> finite;
   finite.reserve(p_L.size());
-  for (const auto& p : p_L)
+  const std::size_t stride_n =
+      options.max_support_points > 0 && p_L.size() > options.max_support_points ? options.max_support_points : p_L.size();
+  for (std::size_t i = 0; i < stride_n; ++i) {
+    const auto& p = p_L[i * p_L.size() / stride_n];
     if (p.allFinite()) finite.push_back(p);
+  }
   if (finite.size() < options.k) return out;
-  const std::vector<std::size_t> samples = voxelSelect(finite, options.sample_voxel_m);
+  std::vector<std::size_t> samples = voxelSelect(finite, options.sample_voxel_m);
+  if (options.max_samples > 0 && samples.size() > options.max_samples) {
+    std::vector<std::size_t> kept(options.max_samples);
+    for (std::size_t i = 0; i < kept.size(); ++i) kept[i] = samples[i * samples.size() / kept.size()];
+    samples.swap(kept);
+  }
   const KdTree3f tree(std::move(finite));
   const auto& pts = tree.points();
   out.candidates = samples.size();

@@ -14,6 +14,8 @@ namespace trail::frontend {
 
 struct NormalOptions {
   double sample_voxel_m = 0.5;     ///< [m] one normal candidate per voxel of this edge
+  std::size_t max_samples = 600;   ///< cap on candidates (uniform stride); N needs a few hundred; 0 = all
+  std::size_t max_support_points = 8000;  ///< kd-tree support cap (uniform stride); 0 = all
   std::size_t k = 10;              ///< neighbours per PCA fit (including the centre)
   double max_neighbor_dist_m = 1.0;  ///< [m] the k-th neighbour must be this close
   double max_curvature = 0.05;     ///< planarity: l_min / (l_0+l_1+l_2) of the covariance

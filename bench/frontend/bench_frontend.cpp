@@ -1,0 +1,186 @@
+// Frontend hot paths (DESIGN.md section 10): scan normals + diagnosis, reweighting,
+// map insert and plane association, and the kd-tree alternatives the map design avoids.
+#include <benchmark/benchmark.h>
+
+#include <random>
+
+#include "frontend/frontend.hpp"
+#include "frontend/synthetic.hpp"
+
+using namespace trail::frontend;
+namespace syn = trail::frontend::testing;
+
+namespace {
+
+/// ~20k raw points of a corridor-like room seen from the origin (floor, walls, ceiling,
+/// a few boxes), with 2 cm noise.
+std::vector<trail::sensors::LidarPoint> rawScan() {
+  std::mt19937_64 rng(99);
+  std::vector<Eigen::Vector3d> p;
+  syn::addPatch(&p, {-15, -3, -1}, {30, 0, 0}, {0, 6, 0}, 7000, 0.02, rng);  // floor
+  syn::addPatch(&p, {-15, -3, 2}, {30, 0, 0}, {0, 6, 0}, 3000, 0.02, rng);   // ceiling
+  syn::addPatch(&p, {-15, -3, -1}, {30, 0, 0}, {0, 0, 3}, 4500, 0.02, rng);  // walls
+  syn::addPatch(&p, {-15, 3, -1}, {30, 0, 0}, {0, 0, 3}, 4500, 0.02, rng);
+  syn::addPatch(&p, {4, -3, -1}, {0, 1, 0}, {0, 0, 1}, 500, 0.02, rng);      // a box
+  syn::addPatch(&p, {-6, 2, -1}, {1, 0, 0}, {0, 0, 1}, 500, 0.02, rng);
+  std::vector<trail::sensors::LidarPoint> s(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    s[i].p_L = p[i].cast<float>();
+    s[i].t = 1e-5 * double(i);
+  }
+  return s;
+}
+
+std::vector<Eigen::Vector3d> toVec(const std::vector<trail::sensors::LidarPoint>& s) {
+  std::vector<Eigen::Vector3d> v(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) v[i] = s[i].p_L.cast<double>();
+  return v;
+}
+
+/// A ~100k-point local map: a 70 m x 70 m ground with walls every 10 m.
+std::vector<Eigen::Vector3d> mapWorld(std::mt19937_64& rng) {
+  std::vector<Eigen::Vector3d> p;
+  syn::addPatch(&p, {-35, -35, -1}, {70, 0, 0}, {0, 70, 0}, 200000, 0.01, rng);
+  for (int k = -3; k <= 3; ++k) {
+    syn::addPatch(&p, {10.0 * k, -35, -1}, {0, 70, 0}, {0, 0, 3}, 12000, 0.01, rng);
+    syn::addPatch(&p, {-35, 10.0 * k + 5, -1}, {70, 0, 0}, {0, 0, 3}, 12000, 0.01, rng);
+  }
+  return p;
+}
+
+std::vector<Eigen::Vector3d> nearSurfaceQueries(const std::vector<Eigen::Vector3d>& world, std::size_t n,
+                                                std::mt19937_64& rng) {
+  std::uniform_int_distribution<std::size_t> pick(0, world.size() - 1);
+  std::normal_distribution<double> g(0.0, 0.05);
+  std::vector<Eigen::Vector3d> q(n);
+  for (auto& x : q) x = world[pick(rng)] + Eigen::Vector3d(g(rng), g(rng), g(rng));
+  return q;
+}
+
+void BM_PreprocessNormalsDiagnosis(benchmark::State& state) {
+  const auto raw = rawScan();
+  PreprocessOptions po;
+  std::size_t n_normals = 0, n_pre = 0;
+  for (auto _ : state) {
+    const auto pre = preprocess(raw, po);
+    const auto sn = estimateScanNormals(toVec(pre));
+    const auto dg = diagnoseDegeneracy(sn.normals);
+    benchmark::DoNotOptimize(dg.gamma_raw);
+    n_normals = sn.normals.size();
+    n_pre = pre.size();
+  }
+  state.counters["raw_pts"] = double(raw.size());
+  state.counters["pre_pts"] = double(n_pre);
+  state.counters["normals"] = double(n_normals);
+}
+BENCHMARK(BM_PreprocessNormalsDiagnosis)->Unit(benchmark::kMillisecond);
+
+void BM_NormalsDiagnosis(benchmark::State& state) {
+  const auto pre = toVec(preprocess(rawScan(), PreprocessOptions{}));
+  for (auto _ : state) {
+    const auto sn = estimateScanNormals(pre);
+    benchmark::DoNotOptimize(diagnoseDegeneracy(sn.normals).d);
+  }
+  state.counters["pre_pts"] = double(pre.size());
+}
+BENCHMARK(BM_NormalsDiagnosis)->Unit(benchmark::kMillisecond);
+
+void BM_Reweight(benchmark::State& state) {
+  Degeneracy dg;
+  dg.valid = true;
+  dg.d = 1;
+  dg.U_d = Eigen::Vector3d::UnitX();
+  dg.sphericity = 0.2;
+  dg.gamma_raw = 5.0;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g;
+  std::vector<Eigen::Vector3d> los(static_cast<std::size_t>(state.range(0)));
+  for (auto& l : los) l = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+  for (auto _ : state) benchmark::DoNotOptimize(computeRadarWeights(dg, Eigen::Matrix3d::Identity(), los).alpha_mean);
+}
+BENCHMARK(BM_Reweight)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
+
+void BM_RadarFilterRansac(benchmark::State& state) {
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  std::vector<trail::sensors::RadarDetection> d(100);
+  const Eigen::Vector3d v(1, 0.2, 0);
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    d[i].p_R = Eigen::Vector3d(10, 8 * U(rng), 2 * U(rng));
+    d[i].doppler = i % 4 == 0 ? 3 * U(rng) : -d[i].p_R.normalized().dot(v);
+  }
+  for (auto _ : state) {
+    std::mt19937_64 r(1);
+    benchmark::DoNotOptimize(ransacEgoVelocity(d, r).v_R);
+  }
+}
+BENCHMARK(BM_RadarFilterRansac)->Unit(benchmark::kMicrosecond);
+
+struct MapFixture {
+  std::vector<Eigen::Vector3d> world, scan, queries;
+  LocalMap map;
+  MapFixture() {
+    std::mt19937_64 rng(5);
+    world = mapWorld(rng);
+    map.insert(world, Eigen::Vector3d::Zero());
+    // A new scan: 2000 points near surfaces (as after the 0.2 m voxel filter, deskewed).
+    scan = nearSurfaceQueries(world, 2000, rng);
+    queries = nearSurfaceQueries(world, 2000, rng);
+  }
+};
+MapFixture& fixture() {
+  static MapFixture f;
+  return f;
+}
+
+void BM_MapInsertScan(benchmark::State& state) {
+  auto& f = fixture();
+  for (auto _ : state) {
+    state.PauseTiming();
+    LocalMap m = f.map;
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(m.insert(f.scan, Eigen::Vector3d::Zero()));
+  }
+  state.counters["map_pts"] = double(f.map.size());
+}
+BENCHMARK(BM_MapInsertScan)->Unit(benchmark::kMillisecond);
+
+void BM_MapAssociate2000(benchmark::State& state) {
+  auto& f = fixture();
+  std::size_t ok = 0;
+  for (auto _ : state) {
+    const auto m = f.map.associate(f.queries);
+    ok = 0;
+    for (const auto& x : m) ok += x.has_value();
+  }
+  state.counters["map_pts"] = double(f.map.size());
+  state.counters["matched"] = double(ok);
+}
+BENCHMARK(BM_MapAssociate2000)->Unit(benchmark::kMillisecond);
+
+// The alternatives the design avoids: a static kd-tree over the whole map, rebuilt per scan.
+void BM_KdTreeRebuildMap(benchmark::State& state) {
+  auto& f = fixture();
+  std::vector<Eigen::Vector3f> pts;
+  for (const auto& p : f.map.points()) pts.push_back(p.cast<float>());
+  for (auto _ : state) {
+    KdTree3f t(pts);
+    benchmark::DoNotOptimize(t.size());
+  }
+  state.counters["map_pts"] = double(pts.size());
+}
+BENCHMARK(BM_KdTreeRebuildMap)->Unit(benchmark::kMillisecond);
+
+void BM_KdTreeKnn5x2000(benchmark::State& state) {
+  auto& f = fixture();
+  std::vector<Eigen::Vector3f> pts;
+  for (const auto& p : f.map.points()) pts.push_back(p.cast<float>());
+  const KdTree3f t(pts);
+  std::vector<std::size_t> idx;
+  std::vector<float> d2;
+  for (auto _ : state)
+    for (const auto& q : f.queries) benchmark::DoNotOptimize(t.knn(q.cast<float>(), 5, &idx, &d2));
+}
+BENCHMARK(BM_KdTreeKnn5x2000)->Unit(benchmark::kMillisecond);
+
+}  // namespace
