@@ -108,6 +108,7 @@ class Cholmod final : public LinearSolver {
     cholmod_start(&c_);
     c_.print = 0;
     c_.error_handler = nullptr;
+    c_.final_ll = 1;  // simplicial LL^T: an indefinite matrix fails (LDL^T would accept it)
   }
   ~Cholmod() override {
     release();

@@ -1,0 +1,239 @@
+// Schur marginalisation: exact in the linear case; prior == dense Schur complement.
+#include <catch2/catch.hpp>
+
+#include <Eigen/Cholesky>
+#include <random>
+
+#include "solver/marginalization.hpp"
+#include "solver/solver.hpp"
+#include "spline/so3.hpp"
+
+using namespace trail::solver;
+
+namespace {
+
+/// Linear residual r = sum_a A_a x_a - y over vector blocks.
+struct LinearResidual final : ResidualBlock {
+  std::vector<const Eigen::Vector3d*> x;
+  Eigen::MatrixXd A;  // dim x 3k
+  Eigen::VectorXd y;
+  int dim() const override { return static_cast<int>(y.size()); }
+  bool evaluate(double* r, double* J) const override {
+    Eigen::VectorXd v = -y;
+    for (std::size_t a = 0; a < x.size(); ++a) v += A.middleCols<3>(3 * a) * *x[a];
+    Eigen::Map<Eigen::VectorXd>(r, dim()) = v;
+    if (J) Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(J, dim(), A.cols()) = A;
+    return true;
+  }
+};
+
+struct LinearWorld {
+  std::vector<Eigen::Vector3d> x;
+  struct Res {
+    std::vector<int> blocks;
+    Eigen::MatrixXd A;
+    Eigen::VectorXd y;
+    ResidualWeight w;
+  };
+  std::vector<Res> res;
+};
+
+LinearWorld make_linear(int n, int m, std::mt19937& rng) {
+  std::normal_distribution<double> N(0.0, 1.0);
+  std::uniform_int_distribution<int> B(0, n - 1), D(1, 3);
+  LinearWorld w;
+  for (int i = 0; i < n; ++i) w.x.push_back(Eigen::Vector3d(N(rng), N(rng), N(rng)));
+  // A chain (every block connected) plus random residuals.
+  for (int k = 0; k < m; ++k) {
+    LinearWorld::Res r;
+    if (k < n) {
+      r.blocks = {k, (k + 1) % n};
+    } else {
+      r.blocks = {B(rng), B(rng), B(rng)};
+      std::sort(r.blocks.begin(), r.blocks.end());
+      r.blocks.erase(std::unique(r.blocks.begin(), r.blocks.end()), r.blocks.end());
+    }
+    const int dim = k < n ? 3 : D(rng);
+    r.A = Eigen::MatrixXd::Random(dim, 3 * r.blocks.size());
+    r.y = Eigen::VectorXd::Random(dim);
+    r.w = ResidualWeight(0.5 + (k % 5));
+    w.res.push_back(r);
+  }
+  return w;
+}
+
+void add_residuals(LinearWorld& w, Problem* P, const std::vector<char>* skip_touching = nullptr) {
+  std::vector<BlockId> id;
+  for (auto& x : w.x) id.push_back(P->add_vector_block(&x));
+  for (const auto& r : w.res) {
+    bool skip = false;
+    if (skip_touching)
+      for (int b : r.blocks) skip |= (*skip_touching)[b] != 0;
+    if (skip) continue;
+    auto lr = std::make_unique<LinearResidual>();
+    std::vector<BlockId> ids;
+    for (int b : r.blocks) {
+      lr->x.push_back(&w.x[b]);
+      ids.push_back(id[b]);
+    }
+    lr->A = r.A;
+    lr->y = r.y;
+    P->add_residual(std::move(lr), ids, r.w);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("Marginalisation is exact in the linear case", "[solver][marginalization]") {
+  const int n = 12;
+  std::mt19937 rng(17);
+  LinearWorld w = make_linear(n, 60, rng);
+  const std::vector<Eigen::Vector3d> x_start = w.x;
+
+  // Full solve: one GN step is exact for a linear problem.
+  SolverOptions o;
+  o.algorithm = Algorithm::GaussNewton;
+  o.max_iterations = 3;
+  o.parameter_tolerance = 1e-13;
+  Solver solver(o);
+  std::vector<Eigen::Vector3d> x_full;
+  NormalEquations ne;
+  {
+    Problem P;
+    add_residuals(w, &P);
+    REQUIRE(solver.linearize(P, &ne));
+    const SolverResult r = solver.solve(P);
+    REQUIRE(r.usable());
+    x_full = w.x;
+  }
+
+  for (bool all : {true, false}) {
+    w.x = x_start;  // marginalise at a point that is not the optimum
+    std::vector<BlockId> remove = {0, 1, 2, 3, 4};
+    std::vector<char> removed(n, 0);
+    for (BlockId b : remove) removed[b] = 1;
+    MarginalizationOptions mo;
+    mo.use_all_residuals = all;
+    MarginalizationResult mr;
+    PriorFactor prior;
+    {
+      Problem P;
+      add_residuals(w, &P);
+      prior = marginalize(P, remove, mo, &mr);
+    }
+    INFO("use_all_residuals " << all << ": " << mr.message);
+    REQUIRE(mr.ok);
+    REQUIRE(mr.num_removed_dof == 15);
+    REQUIRE(prior.blocks().size() == static_cast<std::size_t>(n - 5));
+
+    if (all) {
+      // Prior == dense Schur complement of the full system at the same point (blocks are
+      // added in index order, so ne's free-block order is 0..n-1).
+      const Eigen::MatrixXd H = ne.H.to_dense();
+      const Eigen::VectorXd g = ne.g;  // same point: x_start
+      const Eigen::MatrixXd Hmm = H.topLeftCorner(15, 15), Hkm = H.bottomLeftCorner(21, 15);
+      const Eigen::MatrixXd Hs = H.bottomRightCorner(21, 21) - Hkm * Hmm.ldlt().solve(Hkm.transpose());
+      const Eigen::VectorXd bs = g.tail(21) - Hkm * Hmm.ldlt().solve(g.head(15));
+      CHECK((prior.information() - Hs).norm() <= 1e-9 * Hs.norm());
+      CHECK((prior.gradient() - bs).norm() <= 1e-9 * bs.norm());
+      CHECK(prior.information_trace(0) == Approx(Hs.block<3, 3>(0, 0).trace()).epsilon(1e-9));
+      CHECK(prior.index_of(w.x[5].data()) == 0);
+    }
+
+    // Reduced problem: kept blocks, prior, and (when only touching residuals were
+    // marginalised) the residuals that do not touch removed blocks.
+    Problem R;
+    for (int i = 5; i < n; ++i) R.add_vector_block(&w.x[i]);
+    REQUIRE(prior.add_to(R) >= 0);
+    if (!all) {
+      std::vector<BlockId> id;
+      for (auto& x : w.x) id.push_back(R.add_vector_block(&x));
+      for (const auto& r : w.res) {
+        bool touch = false;
+        for (int b : r.blocks) touch |= removed[b] != 0;
+        if (touch) continue;
+        auto lr = std::make_unique<LinearResidual>();
+        std::vector<BlockId> ids;
+        for (int b : r.blocks) {
+          lr->x.push_back(&w.x[b]);
+          ids.push_back(id[b]);
+        }
+        lr->A = r.A;
+        lr->y = r.y;
+        R.add_residual(std::move(lr), ids, r.w);
+      }
+    }
+    const SolverResult rr = solver.solve(R);
+    REQUIRE(rr.usable());
+    double err = 0;
+    for (int i = 5; i < n; ++i) err = std::max(err, (w.x[i] - x_full[i]).norm());
+    CHECK(err <= 1e-9);
+  }
+}
+
+TEST_CASE("Prior residual: r(x0) = r0, J^T J = H*, rotation difference is boxminus", "[solver][marginalization]") {
+  std::mt19937 rng(2);
+  std::normal_distribution<double> N(0.0, 1.0);
+  Eigen::Matrix3d Ra = trail::so3::Exp(Eigen::Vector3d(0.3, -0.2, 0.1));
+  Eigen::Matrix3d Rb = trail::so3::Exp(Eigen::Vector3d(-0.1, 0.4, 0.2));
+  Eigen::Vector3d v(1, 2, 3);
+  Problem P;
+  const BlockId a = P.add_rotation_block(&Ra), b = P.add_rotation_block(&Rb), c = P.add_vector_block(&v);
+  // Residuals coupling all three: r = Log(Ra^T Rb) - m, r = Ra^T v - y, prior-ish on Ra.
+  P.add_residual(3, {a, b}, [&](double* r, double* J) {
+    const Eigen::Vector3d d = trail::so3::Log(Ra.transpose() * Rb);
+    Eigen::Map<Eigen::Vector3d>{r} = d - Eigen::Vector3d(0.1, 0.1, 0.1);
+    if (J) {
+      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
+      Jm.leftCols<3>() = -trail::so3::JlInv(d);
+      Jm.rightCols<3>() = trail::so3::JrInv(d);
+    }
+    return true;
+  });
+  P.add_residual(3, {a, c}, [&](double* r, double* J) {
+    Eigen::Map<Eigen::Vector3d>{r} = Ra.transpose() * v - Eigen::Vector3d(1, 1, 1);
+    if (J) {
+      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
+      Jm.leftCols<3>() = trail::so3::hat(Ra.transpose() * v);
+      Jm.rightCols<3>() = Ra.transpose();
+    }
+    return true;
+  });
+  P.add_residual(3, {a}, [&](double* r, double* J) {
+    Eigen::Map<Eigen::Vector3d>{r} = trail::so3::Log(Ra);
+    if (J) Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>{J} = trail::so3::JrInv(trail::so3::Log(Ra));
+    return true;
+  }, ResidualWeight(10.0));
+  MarginalizationResult mr;
+  const PriorFactor prior = marginalize(P, {a}, {}, &mr);
+  REQUIRE(mr.ok);
+  REQUIRE(prior.blocks().size() == 2);
+  CHECK((prior.jacobian().transpose() * prior.jacobian() - prior.information()).norm() <= 1e-12);
+  Eigen::VectorXd r(prior.dim());
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J(prior.dim(), 6);
+  REQUIRE(prior.evaluate(r.data(), J.data()));
+  CHECK((r - prior.r0()).norm() <= 1e-14);
+  CHECK((Eigen::MatrixXd(J) - prior.jacobian()).norm() <= 1e-14);
+  // Away from x0 the residual uses boxminus and its Jacobian is consistent with it.
+  const Eigen::Vector3d d(0.05, -0.02, 0.03);
+  Rb = trail::so3::boxplus(Rb, d);
+  REQUIRE(prior.evaluate(r.data(), J.data()));
+  Eigen::VectorXd dx(6);
+  dx << d, Eigen::Vector3d::Zero();
+  CHECK((r - (prior.r0() + prior.jacobian() * dx)).norm() <= 1e-12);
+  // Numeric check of the Jacobian w.r.t. the local update at the new point.
+  const Eigen::Matrix3d Rb1 = Rb;
+  for (int k = 0; k < 3; ++k) {
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    e(k) = 1e-6;
+    Eigen::VectorXd rp(prior.dim()), rm(prior.dim());
+    Rb = trail::so3::boxplus(Rb1, e);
+    prior.evaluate(rp.data(), nullptr);
+    Rb = trail::so3::boxplus(Rb1, -e);
+    prior.evaluate(rm.data(), nullptr);
+    CHECK(((rp - rm) / 2e-6 - Eigen::VectorXd(J.col(k))).norm() <= 1e-6);
+  }
+  Rb = Rb1;
+  (void)rng;
+  (void)N;
+}

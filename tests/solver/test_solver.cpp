@@ -1,0 +1,297 @@
+// Assembly (serial vs TBB bit for bit), weights and losses, GN/LM terminations.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "solver/solver.hpp"
+#include "spline/so3.hpp"
+
+using namespace trail::solver;
+using trail::so3::Exp;
+using trail::so3::hat;
+
+namespace {
+
+/// r = R_a (v_b - v_c) - y, blocks (R_a, v_b, v_c).
+struct RelResidual final : ResidualBlock {
+  const Eigen::Matrix3d* R;
+  const Eigen::Vector3d *vb, *vc;
+  Eigen::Vector3d y;
+  RelResidual(const Eigen::Matrix3d* R_, const Eigen::Vector3d* b, const Eigen::Vector3d* c, Eigen::Vector3d y_)
+      : R(R_), vb(b), vc(c), y(std::move(y_)) {}
+  int dim() const override { return 3; }
+  bool evaluate(double* r, double* J) const override {
+    const Eigen::Vector3d w = *vb - *vc;
+    Eigen::Map<Eigen::Vector3d>{r} = *R * w - y;
+    if (J) {
+      Eigen::Map<Eigen::Matrix<double, 3, 9, Eigen::RowMajor>> Jm(J);
+      Jm.leftCols<3>() = -(*R) * hat(w);
+      Jm.middleCols<3>(3) = *R;
+      Jm.rightCols<3>() = -(*R);
+    }
+    return true;
+  }
+};
+
+struct World {
+  std::vector<Eigen::Matrix3d> R, R_true;
+  std::vector<Eigen::Vector3d> v, v_true;
+};
+
+/// Builds a random nonlinear problem with known solution (noise-free measurements).
+World make_world(int n, std::mt19937& rng) {
+  std::normal_distribution<double> N(0.0, 1.0);
+  World w;
+  for (int i = 0; i < n; ++i) {
+    w.R_true.push_back(Exp(Eigen::Vector3d(N(rng), N(rng), N(rng))));
+    w.v_true.push_back(Eigen::Vector3d(N(rng), N(rng), N(rng)) * 3.0);
+    w.R.push_back(w.R_true.back() * Exp(0.05 * Eigen::Vector3d(N(rng), N(rng), N(rng))));
+    w.v.push_back(w.v_true.back() + 0.1 * Eigen::Vector3d(N(rng), N(rng), N(rng)));
+  }
+  // Block 0 is the fixed gauge: it sits at the truth.
+  w.R[0] = w.R_true[0];
+  w.v[0] = w.v_true[0];
+  return w;
+}
+
+void fill_problem(World& w, int num_res, std::mt19937 rng, Problem* P) {
+  const int n = static_cast<int>(w.R.size());
+  std::uniform_int_distribution<int> B(0, n - 1);
+  std::vector<BlockId> rid(n), vid(n);
+  for (int i = 0; i < n; ++i) {
+    rid[i] = P->add_rotation_block(&w.R[i]);
+    vid[i] = P->add_vector_block(&w.v[i]);
+  }
+  // Gauge: r is invariant to v -> Q v + t, R -> R Q^T; fix one position and one rotation.
+  P->set_fixed(vid[0]);
+  P->set_fixed(rid[0]);
+  for (int k = 0; k < num_res; ++k) {
+    const int a = B(rng), b = B(rng);
+    int c = B(rng);
+    if (c == b) c = (b + 1) % n;
+    const Eigen::Vector3d y = w.R_true[a] * (w.v_true[b] - w.v_true[c]);
+    P->add_residual(std::make_unique<RelResidual>(&w.R[a], &w.v[b], &w.v[c], y), {rid[a], vid[b], vid[c]},
+                    ResidualWeight(4.0, 1.0 + 0.01 * (k % 7), k % 3 == 0 ? Loss::huber(2.0) : Loss::none()));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("Serial and TBB assembly agree bit for bit", "[solver][assembly]") {
+  std::mt19937 rng(3);
+  World w = make_world(120, rng);
+  Problem P;
+  fill_problem(w, 5000, rng, &P);
+  NormalEquations e1, e2;
+  SolverOptions o1, o2;
+  o2.num_threads = 2;
+  Solver s1(o1), s2(o2);
+  REQUIRE(s1.linearize(P, &e1));
+  REQUIRE(s2.linearize(P, &e2));
+  REQUIRE(e1.H.same_pattern(e2.H));
+  REQUIRE(e1.H.values.size() == e2.H.values.size());
+  CHECK(std::memcmp(e1.H.values.data(), e2.H.values.data(), e1.H.values.size() * sizeof(double)) == 0);
+  CHECK(std::memcmp(e1.g.data(), e2.g.data(), e1.g.size() * sizeof(double)) == 0);
+  CHECK(std::memcmp(&e1.cost, &e2.cost, sizeof(double)) == 0);
+
+  // A whole solve too: identical states and costs after several LM iterations.
+  World wa = w, wb = w;
+  Problem Pa, Pb;
+  fill_problem(wa, 5000, rng, &Pa);
+  fill_problem(wb, 5000, rng, &Pb);
+  o1.max_iterations = o2.max_iterations = 5;
+  s1.set_options(o1);
+  s2.set_options(o2);
+  const SolverResult ra = s1.solve(Pa), rb = s2.solve(Pb);
+  CHECK(std::memcmp(&ra.final_cost, &rb.final_cost, sizeof(double)) == 0);
+  bool same = true;
+  for (std::size_t i = 0; i < wa.R.size(); ++i)
+    same &= std::memcmp(wa.R[i].data(), wb.R[i].data(), 9 * sizeof(double)) == 0 &&
+            std::memcmp(wa.v[i].data(), wb.v[i].data(), 3 * sizeof(double)) == 0;
+  CHECK(same);
+}
+
+TEST_CASE("Assembled H, g match a dense reference J^T W J", "[solver][assembly]") {
+  std::mt19937 rng(5);
+  World w = make_world(10, rng);
+  Problem P;
+  fill_problem(w, 60, rng, &P);
+  NormalEquations ne;
+  Solver s;
+  REQUIRE(s.linearize(P, &ne));
+  std::vector<int> col(P.num_blocks(), -1);
+  for (std::size_t f = 0; f < ne.free_blocks.size(); ++f) col[ne.free_blocks[f]] = 3 * static_cast<int>(f);
+  const int n = ne.H.dim();
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+  for (std::size_t i = 0; i < P.num_residuals(); ++i) {
+    Eigen::Vector3d r;
+    Eigen::Matrix<double, 3, 9, Eigen::RowMajor> J;
+    REQUIRE(P.residual(i).evaluate(r.data(), J.data()));
+    double cost, W;
+    apply_weight(P.weight(i), r.squaredNorm(), &cost, &W);
+    Eigen::MatrixXd Jf = Eigen::MatrixXd::Zero(3, n);
+    for (int a = 0; a < 3; ++a) {
+      const int c = col[P.residual_blocks(i)[a]];
+      if (c >= 0) Jf.middleCols(c, 3) += J.middleCols<3>(3 * a);
+    }
+    H += W * Jf.transpose() * Jf;
+    g += W * Jf.transpose() * r;
+  }
+  CHECK((ne.H.to_dense() - H).norm() <= 1e-12 * H.norm());
+  CHECK((ne.g - g).norm() <= 1e-12 * g.norm());
+}
+
+TEST_CASE("LM and GN converge on a nonlinear problem with known solution", "[solver][lm]") {
+  for (auto alg : {Algorithm::LevenbergMarquardt, Algorithm::GaussNewton}) {
+    for (auto ls : {LinearSolverType::Dense, LinearSolverType::Cholmod}) {
+      std::mt19937 rng(9);
+      World w = make_world(40, rng);
+      Problem P;
+      fill_problem(w, 600, rng, &P);
+      SolverOptions o;
+      o.algorithm = alg;
+      o.linear_solver = ls;
+      o.max_iterations = 30;
+      o.function_tolerance = 1e-14;
+      o.parameter_tolerance = 1e-10;
+      o.log_iterations = true;
+      Solver s(o);
+      const SolverResult r = s.solve(P);
+      INFO(r.message);
+      CHECK(r.converged());
+      CHECK(r.final_cost < 1e-12 * r.initial_cost);
+      CHECK(r.linear_solver_used == ls);
+      CHECK(!r.iterations_log.empty());
+      double err = 0;
+      for (std::size_t i = 0; i < w.R.size(); ++i) {
+        err = std::max(err, trail::so3::boxminus(w.R[i], w.R_true[i]).norm());
+        err = std::max(err, (w.v[i] - w.v_true[i]).norm());
+      }
+      CHECK(err < 1e-6);
+    }
+  }
+}
+
+TEST_CASE("Symbolic analysis is reused for a rebuilt problem with the same structure", "[solver][cholmod]") {
+  SolverOptions o;
+  o.linear_solver = LinearSolverType::Cholmod;
+  o.max_iterations = 3;
+  Solver s(o);
+  for (int rep = 0; rep < 3; ++rep) {
+    std::mt19937 rng(21);
+    World w = make_world(30, rng);
+    Problem P;
+    fill_problem(w, 200, rng, &P);
+    const SolverResult r = s.solve(P);
+    CHECK(r.usable());
+    CHECK(r.symbolic_reused == (rep > 0));
+  }
+}
+
+TEST_CASE("Robust losses and scales enter as IRLS weights, cost 0.5 scale rho(s)", "[solver][weights]") {
+  const double w_nom = 4.0, scale = 2.5, c = 1.5;
+  for (auto loss : {Loss::none(), Loss::huber(c), Loss::cauchy(c)}) {
+    for (double mag : {0.1, 0.5, 3.0}) {
+      Eigen::Vector3d v(0, 0, 0), target(mag, -mag, 0.5 * mag);
+      Problem P;
+      const BlockId b = P.add_vector_block(&v);
+      const ResidualId id = P.add_residual(
+          3, {b},
+          [&v, target](double* r, double* J) {
+            Eigen::Map<Eigen::Vector3d>{r} = v - target;
+            if (J) Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(J).setIdentity();
+            return true;
+          },
+          ResidualWeight(1.0));
+      P.set_weight(id, ResidualWeight(w_nom, scale, loss));
+      const double s = w_nom * target.squaredNorm();
+      double rho = s, drho = 1.0;
+      if (loss.type == Loss::Type::Huber && s > c * c) {
+        rho = 2 * c * std::sqrt(s) - c * c;
+        drho = c / std::sqrt(s);
+      } else if (loss.type == Loss::Type::Cauchy) {
+        rho = c * c * std::log(1 + s / (c * c));
+        drho = 1 / (1 + s / (c * c));
+      }
+      const double W = w_nom * drho * scale;
+      NormalEquations ne;
+      Solver solver;
+      REQUIRE(solver.linearize(P, &ne));
+      CHECK(ne.cost == Approx(0.5 * scale * rho).epsilon(1e-14));
+      CHECK(P.evaluate_cost() == Approx(0.5 * scale * rho).epsilon(1e-14));
+      CHECK((ne.H.to_dense() - W * Eigen::Matrix3d::Identity()).norm() <= 1e-14 * W);
+      CHECK((ne.g - W * (-target)).norm() <= 1e-14 * W * target.norm());
+      // The loss threshold is in sigma units: inside c sigma Huber is quadratic.
+      if (loss.type == Loss::Type::Huber && s <= c * c) CHECK(drho == 1.0);
+    }
+  }
+}
+
+TEST_CASE("Failures are results: non-PD GN system, invalid options, non-finite cost", "[solver][failure]") {
+  for (auto ls : {LinearSolverType::Dense, LinearSolverType::Cholmod}) {
+    Eigen::Vector3d v(1, 2, 3);
+    Problem P;
+    const BlockId b = P.add_vector_block(&v);
+    // Only the x component is observed: H = diag(1, 0, 0) is singular.
+    P.add_residual(1, {b}, [&v](double* r, double* J) {
+      r[0] = v.x() - 5.0;
+      if (J) J[0] = 1.0, J[1] = 0.0, J[2] = 0.0;
+      return true;
+    });
+    SolverOptions o;
+    o.algorithm = Algorithm::GaussNewton;
+    o.linear_solver = ls;
+    Solver s(o);
+    const SolverResult r = s.solve(P);
+    CHECK(r.termination == Termination::LinearSolverFailure);
+    CHECK(!r.message.empty());
+    CHECK(v == Eigen::Vector3d(1, 2, 3));  // untouched
+    // LM regularises the same problem and solves it.
+    o.algorithm = Algorithm::LevenbergMarquardt;
+    s.set_options(o);
+    const SolverResult r2 = s.solve(P);
+    CHECK(r2.usable());
+    CHECK(v.x() == Approx(5.0).epsilon(1e-6));
+  }
+  SolverOptions bad;
+  bad.num_threads = 0;
+  std::string why;
+  CHECK_FALSE(bad.is_valid(&why));
+  CHECK(!why.empty());
+  Problem P;
+  Solver s(bad);
+  CHECK(s.solve(P).termination == Termination::InvalidInput);
+
+  Eigen::Vector3d v(0, 0, 0);
+  Problem Q;
+  const BlockId b = Q.add_vector_block(&v);
+  Q.add_residual(1, {b}, [](double* r, double* J) {
+    r[0] = std::nan("");
+    if (J) J[0] = J[1] = J[2] = 0;
+    return true;
+  });
+  // A non-finite residual is treated like a failed evaluation: skipped and counted.
+  Solver s2;
+  const SolverResult r3 = s2.solve(Q);
+  CHECK(r3.num_failed_residuals == 1);
+}
+
+TEST_CASE("Fixed blocks are never modified; unused blocks are not in the system", "[solver][blocks]") {
+  std::mt19937 rng(4);
+  World w = make_world(10, rng);
+  Problem P;
+  fill_problem(w, 100, rng, &P);
+  const Eigen::Vector3d v0 = w.v[0];  // fixed by fill_problem
+  Eigen::Vector3d unused(1, 1, 1);
+  P.add_vector_block(&unused);
+  CHECK(P.add_vector_block(&w.v[0]) == P.find_block(w.v[0].data()));
+  Solver s;
+  const SolverResult r = s.solve(P);
+  CHECK(r.usable());
+  CHECK(w.v[0] == v0);
+  CHECK(unused == Eigen::Vector3d(1, 1, 1));
+  CHECK(r.num_free_dof == 3 * (2 * 10 - 2));
+}
