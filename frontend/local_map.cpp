@@ -51,6 +51,8 @@ LocalMap::LocalMap(const LocalMapOptions& options) : options_(options) {}
 
 void LocalMap::clear() {
   cells_.clear();
+  pool_.clear();
+  free_slots_.clear();
   num_points_ = 0;
 }
 
@@ -65,19 +67,30 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
   for (const auto& p : p_W) {
     if (!p.allFinite()) continue;
     const Eigen::Vector3i ci = cellIndex(p);
-    Cell& cell = cells_[pack(ci)];
-    cell.index = ci;
-    if (cell.points.size() >= options_.max_points_per_cell) continue;
+    const std::size_t cap = options_.max_points_per_cell;
+    auto [it, fresh] = cells_.try_emplace(pack(ci));
+    Cell& cell = it->second;
+    if (fresh) {
+      cell.index = ci;
+      if (!free_slots_.empty()) {
+        cell.slot = free_slots_.back();
+        free_slots_.pop_back();
+      } else {
+        cell.slot = static_cast<std::uint32_t>(pool_.size() / cap);
+        pool_.resize(pool_.size() + cap);
+      }
+    }
+    if (cell.count >= cap) continue;
     const Eigen::Vector3f pf = p.cast<float>();
+    const Eigen::Vector3f* base = pool_.data() + std::size_t{cell.slot} * cap;
     bool crowded = false;
-    for (const auto& m : cell.points)
-      if ((m - pf).squaredNorm() < min_d2) {
+    for (std::uint32_t i = 0; i < cell.count; ++i)
+      if ((base[i] - pf).squaredNorm() < min_d2) {
         crowded = true;
         break;
       }
     if (crowded) continue;
-    if (cell.points.empty()) cell.points.reserve(options_.max_points_per_cell);
-    cell.points.push_back(pf);
+    pool_[std::size_t{cell.slot} * cap + cell.count++] = pf;
     ++added;
   }
   num_points_ += added;
@@ -89,9 +102,10 @@ void LocalMap::cropAround(const Eigen::Vector3d& position_W) {
   const double r2 = options_.radius_m * options_.radius_m;
   for (auto it = cells_.begin(); it != cells_.end();) {
     const Eigen::Vector3d centre = (it->second.index.cast<double>().array() + 0.5).matrix() * options_.cell_m;
-    const bool erase = it->second.points.empty() || (centre - position_W).squaredNorm() > r2;
+    const bool erase = it->second.count == 0 || (centre - position_W).squaredNorm() > r2;
     if (erase) {
-      num_points_ -= it->second.points.size();
+      num_points_ -= it->second.count;
+      free_slots_.push_back(it->second.slot);
       it = cells_.erase(it);
     } else {
       ++it;
@@ -102,7 +116,8 @@ void LocalMap::cropAround(const Eigen::Vector3d& position_W) {
 namespace {
 
 template <typename CellMap>
-void searchCells(const CellMap& cells, double cell_m, const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
+void searchCells(const CellMap& cells, const std::vector<Eigen::Vector3f>& pool, std::size_t cap, double cell_m,
+                 const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
   const Eigen::Vector3f qf = q.cast<float>();
   const float max_d2 = static_cast<float>(max_dist_m * max_dist_m);
   const Eigen::Vector3i c0 = (q / cell_m).array().floor().cast<int>();
@@ -115,7 +130,7 @@ void searchCells(const CellMap& cells, double cell_m, const Eigen::Vector3d& q, 
     return g * g;
   };
   // Cells intersecting the query ball, nearest first: once k points are found, the k-th
-  // distance prunes the remaining cells (usually all but one or two).
+  // distance prunes the remaining cells (usually all but a few).
   struct Cand {
     float gap2;
     int dx, dy, dz;
@@ -147,9 +162,10 @@ void searchCells(const CellMap& cells, double cell_m, const Eigen::Vector3d& q, 
     if (buf[i].gap2 > top->worst(max_d2)) break;
     const auto it = cells.find(detail::packVoxel(c0.x() + buf[i].dx, c0.y() + buf[i].dy, c0.z() + buf[i].dz));
     if (it == cells.end()) continue;
-    for (const auto& m : it->second.points) {
-      const float d2 = (m - qf).squaredNorm();
-      if (d2 <= max_d2 && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, &m);
+    const Eigen::Vector3f* base = pool.data() + std::size_t{it->second.slot} * cap;
+    for (std::uint32_t j = 0; j < it->second.count; ++j) {
+      const float d2 = (base[j] - qf).squaredNorm();
+      if (d2 <= max_d2 && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, base + j);
     }
   }
 }
@@ -163,7 +179,7 @@ std::size_t LocalMap::knn(const Eigen::Vector3d& query_W, std::size_t k, double 
   if (neighbors) neighbors->clear();
   if (sq_dists) sq_dists->clear();
   if (top.k == 0 || !query_W.allFinite()) return 0;
-  searchCells(cells_, options_.cell_m, query_W, max_dist_m, &top);
+  searchCells(cells_, pool_, options_.max_points_per_cell, options_.cell_m, query_W, max_dist_m, &top);
   for (std::size_t i = 0; i < top.n; ++i) {
     if (neighbors) neighbors->push_back(top.p[i]->cast<double>());
     if (sq_dists) sq_dists->push_back(top.d2[i]);
@@ -175,7 +191,7 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const 
   if (!x_W.allFinite()) return std::nullopt;
   TopK top;
   top.k = options_.knn;
-  searchCells(cells_, options_.cell_m, x_W, options_.max_knn_dist_m, &top);
+  searchCells(cells_, pool_, options_.max_points_per_cell, options_.cell_m, x_W, options_.max_knn_dist_m, &top);
   if (top.n < top.k) return std::nullopt;  // fewer than k points within max_knn_dist_m
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < top.n; ++i) c += top.p[i]->cast<double>();
@@ -204,8 +220,10 @@ std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eig
 std::vector<Eigen::Vector3d> LocalMap::points() const {
   std::vector<Eigen::Vector3d> out;
   out.reserve(num_points_);
+  const std::size_t cap = options_.max_points_per_cell;
   for (const auto& kv : cells_)
-    for (const auto& m : kv.second.points) out.push_back(m.cast<double>());
+    for (std::uint32_t j = 0; j < kv.second.count; ++j)
+      out.push_back(pool_[std::size_t{kv.second.slot} * cap + j].cast<double>());
   return out;
 }
 

@@ -71,9 +71,12 @@ class LocalMap {
   std::vector<Eigen::Vector3d> points() const;
 
  private:
+  // A cell's points live in pool_[slot * max_points_per_cell, + count): one allocation
+  // for the whole map and one fewer pointer chase per visited cell.
   struct Cell {
     Eigen::Vector3i index = Eigen::Vector3i::Zero();  ///< integer cell coordinates
-    std::vector<Eigen::Vector3f> points;
+    std::uint32_t slot = 0;
+    std::uint32_t count = 0;
   };
   using Key = std::uint64_t;
   Eigen::Vector3i cellIndex(const Eigen::Vector3d& p) const;
@@ -81,6 +84,8 @@ class LocalMap {
 
   LocalMapOptions options_;
   std::unordered_map<Key, Cell, detail::VoxelHash> cells_;
+  std::vector<Eigen::Vector3f> pool_;
+  std::vector<std::uint32_t> free_slots_;
   std::size_t num_points_ = 0;
 };
 

@@ -184,3 +184,14 @@ void BM_KdTreeKnn5x2000(benchmark::State& state) {
 BENCHMARK(BM_KdTreeKnn5x2000)->Unit(benchmark::kMillisecond);
 
 }  // namespace
+
+namespace {
+void BM_MapKnn5x2000(benchmark::State& state) {
+  auto& f = fixture();
+  std::vector<Eigen::Vector3d> nb;
+  std::vector<double> d2;
+  for (auto _ : state)
+    for (const auto& q : f.queries) benchmark::DoNotOptimize(f.map.knn(q, 5, 1.0, &nb, &d2));
+}
+BENCHMARK(BM_MapKnn5x2000)->Unit(benchmark::kMillisecond);
+}  // namespace

@@ -51,7 +51,7 @@ TEST_CASE("KdTree3f kNN agrees with brute force", "[frontend][map]") {
 TEST_CASE("LocalMap kNN is exact within the search radius (vs brute force)", "[frontend][map]") {
   LocalMapOptions o;
   o.min_point_spacing_m = 0.0;
-  o.max_points_per_cell = 100000;
+  o.max_points_per_cell = 1000;
   o.radius_m = 1000.0;
   LocalMap map(o);
   std::mt19937_64 rng(22);
