@@ -51,6 +51,8 @@ LocalMap::LocalMap(const LocalMapOptions& options) : options_(options) {}
 
 void LocalMap::clear() {
   cells_.clear();
+  cell_keys_.clear();
+  index_.clear();
   pool_.clear();
   free_slots_.clear();
   num_points_ = 0;
@@ -68,9 +70,14 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
     if (!p.allFinite()) continue;
     const Eigen::Vector3i ci = cellIndex(p);
     const std::size_t cap = options_.max_points_per_cell;
-    auto [it, fresh] = cells_.try_emplace(pack(ci));
-    Cell& cell = it->second;
-    if (fresh) {
+    const Key key = pack(ci);
+    std::uint32_t id = index_.find(key);
+    if (id == detail::FlatKeyIndex::kNone) {
+      id = static_cast<std::uint32_t>(cells_.size());
+      cells_.emplace_back();
+      cell_keys_.push_back(key);
+      index_.insert(key, id);
+      Cell& cell = cells_.back();
       cell.index = ci;
       if (!free_slots_.empty()) {
         cell.slot = free_slots_.back();
@@ -80,6 +87,7 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
         pool_.resize(pool_.size() + cap);
       }
     }
+    Cell& cell = cells_[id];
     if (cell.count >= cap) continue;
     const Eigen::Vector3f pf = p.cast<float>();
     const Eigen::Vector3f* base = pool_.data() + std::size_t{cell.slot} * cap;
@@ -100,23 +108,29 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
 
 void LocalMap::cropAround(const Eigen::Vector3d& position_W) {
   const double r2 = options_.radius_m * options_.radius_m;
-  for (auto it = cells_.begin(); it != cells_.end();) {
-    const Eigen::Vector3d centre = (it->second.index.cast<double>().array() + 0.5).matrix() * options_.cell_m;
-    const bool erase = it->second.count == 0 || (centre - position_W).squaredNorm() > r2;
-    if (erase) {
-      num_points_ -= it->second.count;
-      free_slots_.push_back(it->second.slot);
-      it = cells_.erase(it);
+  std::size_t w = 0;
+  for (std::size_t i = 0; i < cells_.size(); ++i) {
+    const Cell& c = cells_[i];
+    const Eigen::Vector3d centre = (c.index.cast<double>().array() + 0.5).matrix() * options_.cell_m;
+    if (c.count == 0 || (centre - position_W).squaredNorm() > r2) {
+      num_points_ -= c.count;
+      free_slots_.push_back(c.slot);
     } else {
-      ++it;
+      cells_[w] = c;
+      cell_keys_[w] = cell_keys_[i];
+      ++w;
     }
   }
+  if (w == cells_.size()) return;
+  cells_.resize(w);
+  cell_keys_.resize(w);
+  index_.rebuild(cell_keys_);
 }
 
 namespace {
 
-template <typename CellMap>
-void searchCells(const CellMap& cells, const std::vector<Eigen::Vector3f>& pool, std::size_t cap, double cell_m,
+template <typename Cells>
+void searchCells(const detail::FlatKeyIndex& index, const Cells& cells, const std::vector<Eigen::Vector3f>& pool, std::size_t cap, double cell_m,
                  const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
   const Eigen::Vector3f qf = q.cast<float>();
   const float max_d2 = static_cast<float>(max_dist_m * max_dist_m);
@@ -160,14 +174,29 @@ void searchCells(const CellMap& cells, const std::vector<Eigen::Vector3f>& pool,
   std::sort(buf, buf + n, [](const Cand& a, const Cand& b) { return a.gap2 < b.gap2; });
   for (int i = 0; i < n; ++i) {
     if (buf[i].gap2 > top->worst(max_d2)) break;
-    const auto it = cells.find(detail::packVoxel(c0.x() + buf[i].dx, c0.y() + buf[i].dy, c0.z() + buf[i].dz));
-    if (it == cells.end()) continue;
-    const Eigen::Vector3f* base = pool.data() + std::size_t{it->second.slot} * cap;
-    for (std::uint32_t j = 0; j < it->second.count; ++j) {
+    const std::uint32_t id = index.find(detail::packVoxel(c0.x() + buf[i].dx, c0.y() + buf[i].dy, c0.z() + buf[i].dz));
+    if (id == detail::FlatKeyIndex::kNone) continue;
+    const auto& cell = cells[id];
+    const Eigen::Vector3f* base = pool.data() + std::size_t{cell.slot} * cap;
+    for (std::uint32_t j = 0; j < cell.count; ++j) {
       const float d2 = (base[j] - qf).squaredNorm();
       if (d2 <= max_d2 && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, base + j);
     }
   }
+}
+
+/// Exact k nearest within max_dist_m. Tries a ball of half a cell first (at most 8 cells):
+/// if k points lie inside it, no point outside can be nearer, so the answer is final.
+template <typename Cells>
+void searchTwoStage(const detail::FlatKeyIndex& index, const Cells& cells, const std::vector<Eigen::Vector3f>& pool,
+                    std::size_t cap, double cell_m, const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
+  const double first = 0.5 * cell_m;
+  if (max_dist_m > first) {
+    searchCells(index, cells, pool, cap, cell_m, q, first, top);
+    if (top->n == top->k) return;
+    top->n = 0;
+  }
+  searchCells(index, cells, pool, cap, cell_m, q, max_dist_m, top);
 }
 
 }  // namespace
@@ -179,7 +208,7 @@ std::size_t LocalMap::knn(const Eigen::Vector3d& query_W, std::size_t k, double 
   if (neighbors) neighbors->clear();
   if (sq_dists) sq_dists->clear();
   if (top.k == 0 || !query_W.allFinite()) return 0;
-  searchCells(cells_, pool_, options_.max_points_per_cell, options_.cell_m, query_W, max_dist_m, &top);
+  searchTwoStage(index_, cells_, pool_, options_.max_points_per_cell, options_.cell_m, query_W, max_dist_m, &top);
   for (std::size_t i = 0; i < top.n; ++i) {
     if (neighbors) neighbors->push_back(top.p[i]->cast<double>());
     if (sq_dists) sq_dists->push_back(top.d2[i]);
@@ -191,7 +220,7 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const 
   if (!x_W.allFinite()) return std::nullopt;
   TopK top;
   top.k = options_.knn;
-  searchCells(cells_, pool_, options_.max_points_per_cell, options_.cell_m, x_W, options_.max_knn_dist_m, &top);
+  searchTwoStage(index_, cells_, pool_, options_.max_points_per_cell, options_.cell_m, x_W, options_.max_knn_dist_m, &top);
   if (top.n < top.k) return std::nullopt;  // fewer than k points within max_knn_dist_m
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < top.n; ++i) c += top.p[i]->cast<double>();
@@ -221,9 +250,8 @@ std::vector<Eigen::Vector3d> LocalMap::points() const {
   std::vector<Eigen::Vector3d> out;
   out.reserve(num_points_);
   const std::size_t cap = options_.max_points_per_cell;
-  for (const auto& kv : cells_)
-    for (std::uint32_t j = 0; j < kv.second.count; ++j)
-      out.push_back(pool_[std::size_t{kv.second.slot} * cap + j].cast<double>());
+  for (const auto& c : cells_)
+    for (std::uint32_t j = 0; j < c.count; ++j) out.push_back(pool_[std::size_t{c.slot} * cap + j].cast<double>());
   return out;
 }
 

@@ -15,7 +15,6 @@
 #include <cstdint>
 #include <optional>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "frontend/voxel_key.hpp"
@@ -83,7 +82,9 @@ class LocalMap {
   static Key pack(const Eigen::Vector3i& c);
 
   LocalMapOptions options_;
-  std::unordered_map<Key, Cell, detail::VoxelHash> cells_;
+  std::vector<Cell> cells_;        ///< dense; cell_keys_[i] is the key of cells_[i]
+  std::vector<Key> cell_keys_;
+  detail::FlatKeyIndex index_;     ///< key -> position in cells_
   std::vector<Eigen::Vector3f> pool_;
   std::vector<std::uint32_t> free_slots_;
   std::size_t num_points_ = 0;

@@ -28,3 +28,74 @@ struct VoxelHash {
 };
 
 }  // namespace trail::frontend::detail
+
+#include <vector>
+
+namespace trail::frontend::detail {
+
+/// Open-addressing (linear probing) map from packed voxel keys to uint32 values. No erase:
+/// owners rebuild it after bulk removal. Const lookups are thread-safe.
+class FlatKeyIndex {
+ public:
+  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // packVoxel never yields it
+  static constexpr std::uint32_t kNone = ~std::uint32_t{0};
+
+  std::uint32_t find(std::uint64_t key) const {
+    if (keys_.empty()) return kNone;
+    for (std::size_t i = VoxelHash{}(key) & mask_;; i = (i + 1) & mask_) {
+      if (keys_[i] == key) return values_[i];
+      if (keys_[i] == kEmpty) return kNone;
+    }
+  }
+  /// Inserts a key known to be absent.
+  void insert(std::uint64_t key, std::uint32_t value) {
+    if (2 * (size_ + 1) > keys_.size()) grow();
+    put(key, value);
+  }
+  void clear() {
+    keys_.clear();
+    values_.clear();
+    size_ = 0;
+    mask_ = 0;
+  }
+  std::size_t size() const { return size_; }
+  /// Rebuild from parallel arrays (after the owner removed entries).
+  void rebuild(const std::vector<std::uint64_t>& keys) {
+    std::size_t cap = 16;
+    while (cap < 2 * keys.size() + 2) cap *= 2;
+    keys_.assign(cap, kEmpty);
+    values_.assign(cap, kNone);
+    mask_ = cap - 1;
+    size_ = 0;
+    for (std::size_t i = 0; i < keys.size(); ++i) put(keys[i], static_cast<std::uint32_t>(i));
+  }
+
+ private:
+  void put(std::uint64_t key, std::uint32_t value) {
+    std::size_t i = VoxelHash{}(key) & mask_;
+    while (keys_[i] != kEmpty) i = (i + 1) & mask_;
+    keys_[i] = key;
+    values_[i] = value;
+    ++size_;
+  }
+  void grow() {
+    std::vector<std::uint64_t> ok;
+    std::vector<std::uint32_t> ov;
+    ok.swap(keys_);
+    ov.swap(values_);
+    const std::size_t cap = ok.empty() ? 16 : 2 * ok.size();
+    keys_.assign(cap, kEmpty);
+    values_.assign(cap, kNone);
+    mask_ = cap - 1;
+    size_ = 0;
+    for (std::size_t i = 0; i < ok.size(); ++i)
+      if (ok[i] != kEmpty) put(ok[i], ov[i]);
+  }
+
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint32_t> values_;
+  std::size_t mask_ = 0;
+  std::size_t size_ = 0;
+};
+
+}  // namespace trail::frontend::detail
