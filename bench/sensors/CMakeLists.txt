@@ -1,0 +1,3 @@
+add_executable(trail_bench_sim bench_sim.cpp)
+trail_configure_target(trail_bench_sim)
+target_link_libraries(trail_bench_sim PRIVATE trail_sensors benchmark::benchmark)
