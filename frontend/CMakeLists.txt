@@ -1,6 +1,7 @@
 # trail_frontend: LiDAR preprocessing, scan normals and degeneracy diagnosis, radar
 # filtering and ego-velocity, alpha/gamma weighting, local map and plane association.
 # Only sensors/types.hpp (header-only) is used from sensors/; nanoflann stays private.
+find_package(Threads REQUIRED)
 trail_add_library(trail_frontend
   SOURCES
     preprocess.cpp
@@ -10,4 +11,4 @@ trail_add_library(trail_frontend
     radar_filter.cpp
     local_map.cpp
   DEPS Eigen3::Eigen
-  PRIVATE_DEPS nanoflann::nanoflann)
+  PRIVATE_DEPS nanoflann::nanoflann Threads::Threads)

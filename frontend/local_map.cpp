@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <thread>
 
 #include "frontend/voxel_key.hpp"
 
@@ -240,9 +241,30 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const 
   return PlaneMatch{n, c};
 }
 
-std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W) const {
+std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W,
+                                                           int num_threads) const {
   std::vector<std::optional<PlaneMatch>> out(x_W.size());
-  for (std::size_t i = 0; i < x_W.size(); ++i) out[i] = associate(x_W[i]);
+  // Visit the queries in cell-key order (z, y, x major to minor) so consecutive searches
+  // touch the same cells.
+  std::vector<std::pair<Key, std::size_t>> order(x_W.size());
+  for (std::size_t i = 0; i < x_W.size(); ++i)
+    order[i] = {x_W[i].allFinite() ? pack(cellIndex(x_W[i])) : Key{0}, i};
+  std::sort(order.begin(), order.end());
+  auto run = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) out[order[i].second] = associate(x_W[order[i].second]);
+  };
+  const std::size_t n_threads =
+      std::min<std::size_t>(static_cast<std::size_t>(std::max(1, num_threads)), std::max<std::size_t>(1, x_W.size() / 64));
+  if (n_threads <= 1) {
+    run(0, order.size());
+    return out;
+  }
+  std::vector<std::thread> pool;
+  const std::size_t chunk = (order.size() + n_threads - 1) / n_threads;
+  for (std::size_t t = 1; t < n_threads; ++t)
+    pool.emplace_back(run, std::min(order.size(), t * chunk), std::min(order.size(), (t + 1) * chunk));
+  run(0, std::min(order.size(), chunk));
+  for (auto& th : pool) th.join();
   return out;
 }
 

@@ -149,14 +149,14 @@ void BM_MapAssociate2000(benchmark::State& state) {
   auto& f = fixture();
   std::size_t ok = 0;
   for (auto _ : state) {
-    const auto m = f.map.associate(f.queries);
+    const auto m = f.map.associate(f.queries, static_cast<int>(state.range(0)));
     ok = 0;
     for (const auto& x : m) ok += x.has_value();
   }
   state.counters["map_pts"] = double(f.map.size());
   state.counters["matched"] = double(ok);
 }
-BENCHMARK(BM_MapAssociate2000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MapAssociate2000)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The alternatives the design avoids: a static kd-tree over the whole map, rebuilt per scan.
 void BM_KdTreeRebuildMap(benchmark::State& state) {

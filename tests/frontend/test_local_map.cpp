@@ -130,9 +130,12 @@ TEST_CASE("plane association on a synthetic plane", "[frontend][map]") {
   });
   t1.join();
   t2.join();
+  const auto threaded = map.associate(queries, 2);  // the parallel batch path
   for (std::size_t i = 0; i < queries.size(); ++i) {
     REQUIRE(par[i].has_value() == matches[i].has_value());
+    REQUIRE(threaded[i].has_value() == matches[i].has_value());
     if (par[i]) CHECK(par[i]->n_W == matches[i]->n_W);
+    if (threaded[i]) CHECK(threaded[i]->q_W == matches[i]->q_W);
   }
 }
 
