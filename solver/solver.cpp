@@ -450,8 +450,10 @@ SolverResult Solver::solve(Problem& problem) {
     }
     log.update_ms = ms_since(t);
 
+    // The last permitted iteration needs no Jacobians at the trial point.
+    const bool last_iteration = iter + 1 == o.max_iterations;
     t = Clock::now();
-    I.evaluate(problem, true, threads, &I.trial);
+    I.evaluate(problem, !last_iteration, threads, &I.trial);
     log.evaluate_ms = ms_since(t);
     res.evaluate_ms += log.evaluate_ms;
     const double new_cost = I.trial.total_cost;

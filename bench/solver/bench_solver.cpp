@@ -647,7 +647,7 @@ int main(int argc, char** argv) {
   // 2 IMU, 5 Doppler residuals).
   const LinCompare lc_win = compare_linear(win, true, reps);
   std::vector<std::pair<int, LinCompare>> cross;
-  for (int ncp : {8, 16, 24, 32, 48, 64, 96}) {
+  for (int ncp : {4, 5, 6, 8, 16, 24, 32, 48, 64, 96}) {
     const Scenario sc = make_scenario(ncp, 400 * (ncp - 3), 8 * (ncp - 3), 20 * (ncp - 3), 7);
     cross.emplace_back(ncp, compare_linear(sc, true, reps));
   }
