@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "spline/so3.hpp"
+#include "spline/so3_spline_detail.hpp"
 
 namespace trail::spline {
 
@@ -15,66 +16,65 @@ namespace {
 // machine precision there (truncation error < theta^4 / 720 ~ 1e-19).
 constexpr double kSmallAngle2 = 1e-8;
 
-// Exp(phi) and, optionally, Jr(phi) from one sin/cos evaluation:
+// Exp(phi) and, optionally, Jr(phi) from one sincos, with th = |phi| already known:
 //   Exp = I + a K + b K^2,  Jr = I - b K + c K^2,  K = hat(phi),
 //   a = sin(th)/th, b = (1 - cos th)/th^2, c = (th - sin th)/th^3.
-inline void exp_and_jr(const Eigen::Vector3d& phi, Eigen::Matrix3d* A, Eigen::Matrix3d* Jr) {
-  const double th2 = phi.squaredNorm();
-  double a, b, c;
+inline void exp_and_jr(const Eigen::Vector3d& phi, double th, Eigen::Matrix3d* A,
+                       Eigen::Matrix3d* Jr) {
+  const double th2 = th * th;
+  double a, b, c = 0.0;
   if (th2 < kSmallAngle2) {
     a = 1.0 - th2 / 6.0 + th2 * th2 / 120.0;
     b = 0.5 - th2 / 24.0 + th2 * th2 / 720.0;
     c = 1.0 / 6.0 - th2 / 120.0;
   } else {
-    const double th = std::sqrt(th2);
     const double sn = std::sin(th), cs = std::cos(th);
-    a = sn / th;
-    b = (1.0 - cs) / th2;
-    c = (th - sn) / (th2 * th);
+    const double inv = 1.0 / th;
+    a = sn * inv;
+    // 1 - cos = sin^2 / (1 + cos) keeps the digits for small th.
+    b = (cs > 0.0 ? sn * sn / (1.0 + cs) : 1.0 - cs) * inv * inv;
+    if (Jr) c = (th - sn) * inv * inv * inv;
   }
-  const Eigen::Matrix3d K = so3::hat(phi);
-  const Eigen::Matrix3d K2 = phi * phi.transpose() - th2 * Eigen::Matrix3d::Identity();
-  *A = Eigen::Matrix3d::Identity() + a * K + b * K2;
-  if (Jr) *Jr = Eigen::Matrix3d::Identity() - b * K + c * K2;
+  const Eigen::Matrix3d K = detail::hat3(phi);
+  Eigen::Matrix3d K2 = phi * phi.transpose();
+  K2.diagonal().array() -= th2;
+  *A = a * K + b * K2;
+  A->diagonal().array() += 1.0;
+  if (Jr) {
+    *Jr = c * K2 - b * K;
+    Jr->diagonal().array() += 1.0;
+  }
 }
 
-// d = Log(Q) for a relative rotation Q, and optionally the coefficient beta of
+// d = Log(Q) for a relative rotation Q, its angle th, and optionally the coefficient beta of
 //   JrInv(d) = I + K/2 + beta K^2,  JlInv(d) = I - K/2 + beta K^2,
 //   beta = 1/th^2 - (1 + cos th)/(2 th sin th) = 1/th^2 - cos(th/2)/(2 th sin(th/2)),
 // taken from the quaternion's half-angle terms so no extra trigonometry is needed and the
-// near-pi case stays finite.
-inline Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* beta) {
+// near-pi case stays finite. Every formula is invariant to the quaternion's scale, so the
+// (unit to rounding) quaternion of a rotation matrix needs no normalisation.
+inline Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* th_out, double* beta) {
   Eigen::Quaterniond q(Q);
-  q.normalize();
   if (q.w() < 0.0) q.coeffs() = -q.coeffs();
   const Eigen::Vector3d v = q.vec();
   const double s = v.norm();
   const double w = q.w();
   Eigen::Vector3d d;
   double th;
-  if (s < 1e-10) {
+  if (s < 1e-10 * w) {
     // atan(x) ~= x - x^3/3.
-    d = 2.0 * v / w * (1.0 - s * s / (3.0 * w * w));
-    th = d.norm();
+    const double k = 2.0 / w * (1.0 - s * s / (3.0 * w * w));
+    d = k * v;
+    th = k * s;
   } else {
     th = 2.0 * std::atan2(s, w);
     d = (th / s) * v;
   }
+  *th_out = th;
   if (beta) {
     const double th2 = th * th;
     *beta = th2 < kSmallAngle2 ? 1.0 / 12.0 + th2 / 720.0 : 1.0 / th2 - w / (2.0 * th * s);
   }
   return d;
-}
-
-// JrInv / JlInv from d and beta (see log_rel).
-inline void jr_jl_inv(const Eigen::Vector3d& d, double beta, Eigen::Matrix3d* JrInv,
-                      Eigen::Matrix3d* JlInv) {
-  const Eigen::Matrix3d Kh = 0.5 * so3::hat(d);
-  const Eigen::Matrix3d B =
-      Eigen::Matrix3d::Identity() + beta * (d * d.transpose() - d.squaredNorm() * Eigen::Matrix3d::Identity());
-  *JrInv = B + Kh;
-  *JlInv = B - Kh;
 }
 
 SegmentIndex find_segment(double t, double t0, double dt, std::size_t n) {
@@ -181,81 +181,56 @@ Eigen::Vector3d So3Spline::angular_velocity(double t, So3Jacobian* J) const {
   return w;
 }
 
-// Cumulative SO(3) spline and its derivatives (Sommer et al. 2020, Sec. IV; DESIGN.md 3):
-//   R = R_s A_1 A_2 A_3,  A_j = Exp(lambda_j d_j),  d_j = Log(R_{s+j-1}^T R_{s+j}),
-//   w_j = A_j^T w_{j-1} + lambda'_j d_j,  omega = w_3.
-// Jacobians (right perturbations everywhere). With P_j = A_{j+1} .. A_3 (P_3 = I) and
-// M_j = lambda_j Jr(lambda_j d_j):
-//   dR/dd_j     = P_j^T M_j                                       (right perturbation of R)
-//   domega/dd_j = P_j^T (hat(A_j^T w_{j-1}) M_j + lambda'_j I)
-// since d(A^T v)/dd = hat(A^T v) lambda Jr(lambda d). A control point enters d_k through
-// its right factor (dd_k/ddelta = JrInv(d_k)) and d_{k+1} through its left factor
-// (dd_{k+1}/ddelta = -JlInv(d_{k+1})); R_s also enters R directly (P_0^T).
+namespace detail {
+
+void so3_eval(const Eigen::Matrix3d* c, int s, double u, double dt, bool need_rate,
+              bool need_jac, So3Eval* e) {
+  e->s = s;
+  cumulative_basis(u, dt, &e->lambda, need_rate ? &e->dlambda : nullptr, nullptr);
+  for (int j = 1; j <= 3; ++j) {
+    double th, beta;
+    e->d[j] = log_rel(c[j - 1].transpose() * c[j], &th, need_jac ? &beta : nullptr);
+    const double lj = e->lambda[j];
+    exp_and_jr(lj * e->d[j], std::abs(lj) * th, &e->A[j], need_jac ? &e->M[j] : nullptr);
+    if (need_jac) {
+      e->M[j] *= lj;
+      Eigen::Matrix3d B = beta * (e->d[j] * e->d[j].transpose());
+      B.diagonal().array() += 1.0 - beta * th * th;
+      const Eigen::Matrix3d Kh = 0.5 * hat3(e->d[j]);
+      e->JrInv[j] = B + Kh;
+      e->JlInv[j] = B - Kh;
+    }
+  }
+  e->R = c[0] * e->A[1] * e->A[2] * e->A[3];
+  if (need_rate) {
+    e->w[0].setZero();  // DESIGN.md 3: w_0 = 0
+    e->w[1] = e->dlambda[1] * e->d[1];
+    e->w[2] = e->A[2].transpose() * e->w[1] + e->dlambda[2] * e->d[2];
+    e->w[3] = e->A[3].transpose() * e->w[2] + e->dlambda[3] * e->d[3];
+  }
+}
+
+}  // namespace detail
+
+// See so3_spline_detail.hpp for the formulas (Sommer et al. 2020, Sec. IV).
 void So3Spline::rotation_and_rate(double t, Eigen::Matrix3d* R_out, Eigen::Vector3d* omega_out,
                                   So3Jacobian* J_R, So3Jacobian* J_omega) const {
   const SegmentIndex seg = segment(t);
-  const Eigen::Matrix3d* c = &cps_[static_cast<std::size_t>(seg.s)];
   const bool need_rate = omega_out || J_omega;
   const bool need_jac = J_R || J_omega;
-
-  Eigen::Vector4d lambda, dlambda;
-  cumulative_basis(seg.u, dt_, &lambda, need_rate ? &dlambda : nullptr, nullptr);
-
-  Eigen::Vector3d d[4];  // index 1..3 used
-  double beta[4] = {0, 0, 0, 0};
-  Eigen::Matrix3d A[4], M[4];
-  for (int j = 1; j <= 3; ++j) {
-    d[j] = log_rel(c[j - 1].transpose() * c[j], need_jac ? &beta[j] : nullptr);
-    exp_and_jr(lambda[j] * d[j], &A[j], need_jac ? &M[j] : nullptr);
-    if (need_jac) M[j] *= lambda[j];
-  }
-
-  if (R_out) *R_out = c[0] * A[1] * A[2] * A[3];
-
-  Eigen::Vector3d w[4];  // w[0] = 0 (DESIGN.md 3)
-  if (need_rate) {
-    w[0].setZero();
-    w[1] = dlambda[1] * d[1];
-    w[2] = A[2].transpose() * w[1] + dlambda[2] * d[2];
-    w[3] = A[3].transpose() * w[2] + dlambda[3] * d[3];
-    if (omega_out) *omega_out = w[3];
-  }
-
-  if (!need_jac) return;
-
-  // P_j^T for j = 0..3.
-  Eigen::Matrix3d Pt[4];
-  Pt[3].setIdentity();
-  Pt[2] = A[3].transpose();
-  Pt[1] = Pt[2] * A[2].transpose();
-  Pt[0] = Pt[1] * A[1].transpose();
-
-  Eigen::Matrix3d JrInv[4], JlInv[4];
-  for (int j = 1; j <= 3; ++j) jr_jl_inv(d[j], beta[j], &JrInv[j], &JlInv[j]);
-
+  detail::So3Eval e;
+  detail::so3_eval(&cps_[static_cast<std::size_t>(seg.s)], seg.s, seg.u, dt_, need_rate,
+                   need_jac, &e);
+  if (R_out) *R_out = e.R;
+  if (omega_out) *omega_out = e.w[3];
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
   if (J_R) {
-    Eigen::Matrix3d D[4];
-    for (int j = 1; j <= 3; ++j) D[j] = Pt[j] * M[j];
     J_R->start_index = seg.s;
-    J_R->d_val[0] = Pt[0] - D[1] * JlInv[1];
-    J_R->d_val[1] = D[1] * JrInv[1] - D[2] * JlInv[2];
-    J_R->d_val[2] = D[2] * JrInv[2] - D[3] * JlInv[3];
-    J_R->d_val[3] = D[3] * JrInv[3];
+    detail::so3_contract<3>(e, &I, nullptr, &J_R->d_val);
   }
   if (J_omega) {
-    Eigen::Matrix3d D[4];
-    // j = 1: w_0 = 0, so the hat term vanishes.
-    D[1] = dlambda[1] * Pt[1];
-    for (int j = 2; j <= 3; ++j) {
-      Eigen::Matrix3d inner = so3::hat(A[j].transpose() * w[j - 1]) * M[j];
-      inner.diagonal().array() += dlambda[j];
-      D[j] = Pt[j] * inner;
-    }
     J_omega->start_index = seg.s;
-    J_omega->d_val[0] = -D[1] * JlInv[1];
-    J_omega->d_val[1] = D[1] * JrInv[1] - D[2] * JlInv[2];
-    J_omega->d_val[2] = D[2] * JrInv[2] - D[3] * JlInv[3];
-    J_omega->d_val[3] = D[3] * JrInv[3];
+    detail::so3_contract<3>(e, nullptr, &I, &J_omega->d_val);
   }
 }
 

@@ -322,10 +322,11 @@ TEST_CASE("spline: a spline fitted to a helix reproduces velocity, acceleration 
   INFO("max errors: p " << max_p << " m, v " << max_v << " m/s, a " << max_a << " m/s^2, R "
                         << max_R << " rad, omega " << max_w << " rad/s");
   // Stated tolerances (|v| ~ 1 m/s, |a| ~ 0.5 m/s^2, |omega| ~ 0.8 rad/s): the cubic
-  // spline's approximation error at dt = 0.02 s is O(dt^2) in the derivatives.
-  CHECK(max_p < 1e-6);
-  CHECK(max_v < 1e-5);
-  CHECK(max_a < 1e-3);
-  CHECK(max_R < 1e-6);
-  CHECK(max_w < 1e-4);
+  // spline's approximation error at dt = 0.02 s is O(dt^2) in the derivatives. Measured:
+  // p 2.8e-11 m, v 8.0e-9 m/s, a 4.2e-6 m/s^2, R 7.7e-9 rad, omega 2.3e-6 rad/s.
+  CHECK(max_p < 1e-9);
+  CHECK(max_v < 1e-7);
+  CHECK(max_a < 1e-4);
+  CHECK(max_R < 1e-7);
+  CHECK(max_w < 1e-5);
 }

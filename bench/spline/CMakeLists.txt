@@ -1,0 +1,3 @@
+add_executable(trail_bench_spline bench_spline.cpp)
+trail_configure_target(trail_bench_spline)
+target_link_libraries(trail_bench_spline PRIVATE trail_spline benchmark::benchmark)
