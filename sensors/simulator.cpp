@@ -485,7 +485,7 @@ Simulator::Simulator(const Scene& scene, const SimOptions& options, const Sensor
   if (options.imu_rate_hz > 0) s.cfg.imu_rate_hz = options.imu_rate_hz;
   if (options.lidar_points_per_scan > 0) s.cfg.lidar_points_per_scan = options.lidar_points_per_scan;
   s.duration = options.duration_s > 0 ? options.duration_s : scene.default_duration_s();
-  s.traj = std::make_unique<Trajectory>(scene.path(), s.duration, options.seed);
+  s.traj = std::make_unique<Trajectory>(scene.path(), s.duration, options.seed, options.trajectory);
   s.n_chunks = static_cast<std::int64_t>(std::ceil(s.duration * s.cfg.lidar_rate_hz - 1e-9));
 
   Calibration& c = s.calib;

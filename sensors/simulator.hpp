@@ -99,6 +99,7 @@ struct SimOptions {
   double gt_rate_hz = 200.0;       ///< [Hz] rate of ground_truth() used by the writer
   int lidar_points_per_scan = 0;   ///< 0 = sensor config value
   double imu_rate_hz = 0.0;        ///< [Hz] 0 = sensor config value
+  TrajectoryOptions trajectory;    ///< gait and timing of the ground truth
   bool IsValid(std::string* why) const;
 };
 

@@ -1,1 +1,193 @@
+// Dataset reader/writer round trip and a corpus of broken files (generated here).
 #include <catch2/catch.hpp>
+
+#include <Eigen/Geometry>
+#include <filesystem>
+#include <fstream>
+
+#include "sensors/dataset.hpp"
+#include "sensors/scene.hpp"
+#include "sensors/simulator.hpp"
+
+using namespace trail::sensors;
+namespace fs = std::filesystem;
+
+namespace {
+void put(const fs::path& p, const std::string& text) {
+  std::ofstream out(p, std::ios::binary);
+  out << text;
+}
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+// Writes a short simulated sequence; returns the simulator's chunks for comparison.
+std::vector<SimChunk> make_dataset(const std::string& dir, Calibration* calib) {
+  fs::remove_all(dir);
+  Scene scene;
+  std::string err;
+  REQUIRE(load_scene_preset("corridor_loop", &scene, &err));
+  SimOptions o;
+  o.duration_s = 1.5;
+  o.lidar_points_per_scan = 400;
+  Simulator sim(scene, o);
+  DatasetWriter w;
+  REQUIRE(w.open(dir, &err));
+  std::vector<SimChunk> chunks;
+  SimChunk c;
+  while (sim.next(&c)) {
+    REQUIRE(w.add_imu(c.imu, &err));
+    REQUIRE(w.add_radar(c.radar, &err));
+    REQUIRE(w.add_scan(c.scan, &err));
+    chunks.push_back(c);
+  }
+  REQUIRE(w.write_ground_truth(sim.ground_truth(200), &err));
+  DatasetMeta m;
+  m.sequence = "corridor_loop";
+  m.calibration = sim.calibration();
+  m.gt_rate_hz = 200;
+  REQUIRE(w.close(m, &err));
+  *calib = sim.calibration();
+  return chunks;
+}
+}  // namespace
+
+TEST_CASE("dataset round trip: what is written is read back", "[dataset]") {
+  Calibration calib;
+  const auto chunks = make_dataset("ds_roundtrip", &calib);
+  DatasetReader r;
+  std::string err;
+  REQUIRE(r.open("ds_roundtrip", &err));
+  const Calibration& c = r.meta().calibration;
+  CHECK(r.meta().sequence == "corridor_loop");
+  CHECK(c.gravity == calib.gravity);
+  CHECK(c.imu_rate_hz == calib.imu_rate_hz);
+  CHECK(c.radar_frame_ms == calib.radar_frame_ms);
+  CHECK(c.T_I_R.R.isApprox(calib.T_I_R.R, 1e-15));
+  CHECK(c.T_I_R.t.isApprox(calib.T_I_R.t, 1e-15));
+  CHECK(c.T_I_L.t.isApprox(calib.T_I_L.t, 1e-15));
+  CHECK(c.imu_noise.accel_bias_rw == calib.imu_noise.accel_bias_rw);
+  CHECK(r.meta().gt_rate_hz == 200);
+  REQUIRE(r.num_scans() == static_cast<std::int64_t>(chunks.size()));
+  size_t imu_i = 0, radar_i = 0;
+  for (size_t k = 0; k < chunks.size(); ++k) {
+    for (const auto& s : chunks[k].imu) {
+      REQUIRE(imu_i < r.imu().size());
+      const ImuSample& q = r.imu()[imu_i++];
+      REQUIRE(q.t == Approx(s.t).margin(1e-9));
+      REQUIRE((q.gyro - s.gyro).norm() < 1e-9);
+      REQUIRE((q.acc - s.acc).norm() < 1e-8);
+    }
+    for (const auto& f : chunks[k].radar) {
+      if (f.detections.empty()) continue;
+      REQUIRE(radar_i < r.radar().size());
+      const RadarFrame& g = r.radar()[radar_i++];
+      REQUIRE(g.id == f.id);
+      REQUIRE(g.t == Approx(f.t).margin(1e-9));
+      REQUIRE(g.detections.size() == f.detections.size());
+      for (size_t j = 0; j < f.detections.size(); ++j) {
+        REQUIRE((g.detections[j].p_R - f.detections[j].p_R).norm() < 2e-6);
+        REQUIRE(g.detections[j].doppler == Approx(f.detections[j].doppler).margin(1e-6));
+      }
+    }
+    LidarScan scan;
+    REQUIRE(r.read_scan(static_cast<std::int64_t>(k), &scan, &err));
+    REQUIRE(scan.id == chunks[k].scan.id);
+    REQUIRE(scan.t_start == Approx(chunks[k].scan.t_start).margin(1e-9));
+    REQUIRE(scan.points.size() == chunks[k].scan.points.size());
+    for (size_t j = 0; j < scan.points.size(); ++j) {
+      REQUIRE(scan.points[j].p_L == chunks[k].scan.points[j].p_L);  // binary: exact
+      REQUIRE(scan.points[j].t == chunks[k].scan.points[j].t);
+    }
+  }
+  CHECK(imu_i == r.imu().size());
+  CHECK(radar_i == r.radar().size());
+  REQUIRE(r.has_ground_truth());
+  CHECK(r.ground_truth().size() == 301);
+  fs::remove_all("ds_roundtrip");
+}
+
+TEST_CASE("TUM round trip", "[dataset]") {
+  std::vector<StampedPose> poses(3);
+  for (int i = 0; i < 3; ++i) {
+    poses[i].t = 0.1 * i;
+    poses[i].T_W_I.R = Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+    poses[i].T_W_I.t = Eigen::Vector3d(i, -2.0 * i, 0.5);
+  }
+  std::string err;
+  REQUIRE(write_tum("rt.tum", poses, &err));
+  std::vector<StampedPose> back;
+  REQUIRE(read_tum("rt.tum", &back, &err));
+  REQUIRE(back.size() == 3);
+  for (int i = 0; i < 3; ++i) {
+    CHECK(back[i].t == Approx(poses[i].t));
+    CHECK(back[i].T_W_I.R.isApprox(poses[i].T_W_I.R, 1e-9));
+    CHECK(back[i].T_W_I.t.isApprox(poses[i].T_W_I.t, 1e-9));
+  }
+  fs::remove("rt.tum");
+}
+
+TEST_CASE("broken files give errors naming the file and the line or byte", "[dataset]") {
+  Calibration calib;
+  make_dataset("ds_good", &calib);
+  const std::string imu_hdr = "t,gx,gy,gz,ax,ay,az\n";
+  struct Case {
+    const char* name;
+    std::string file;     // relative to the dataset
+    std::string content;  // replaces the file ("" = delete it)
+    std::string expect;   // substring of the error
+  };
+  const std::string ply_good = slurp("ds_good/lidar/000003.ply");
+  std::string ply_nan = ply_good;
+  {
+    const size_t body = ply_nan.find("end_header\n") + 11;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    std::memcpy(&ply_nan[body + 24 * 2 + 4], &nan, 4);
+  }
+  std::string ply_bad_prop = ply_good;
+  ply_bad_prop.replace(ply_bad_prop.find("property double t"), 17, "property float  t");
+  const std::vector<Case> cases = {
+      {"missing imu", "imu.csv", "", "imu.csv: cannot open"},
+      {"missing meta", "meta.yaml", "", "meta.yaml: missing file"},
+      {"bad imu header", "imu.csv", "time,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n", "imu.csv:1: bad header"},
+      {"non-numeric", "imu.csv", imu_hdr + "0,0,0,0,0,0,9.8\n0.005,0,abc,0,0,0,9.8\n", "imu.csv:3: column 3: non-numeric"},
+      {"nan", "imu.csv", imu_hdr + "0,0,0,0,0,0,9.8\n0.005,0,0,nan,0,0,9.8\n", "imu.csv:3: column 4: non-finite"},
+      {"field count", "imu.csv", imu_hdr + "0,0,0,0,0,0\n", "imu.csv:2: expected 7 fields"},
+      {"imu backwards", "imu.csv", imu_hdr + "0.01,0,0,0,0,0,9.8\n0.005,0,0,0,0,0,9.8\n", "imu.csv:3: time"},
+      {"radar backwards", "radar.csv",
+       "frame,t,x,y,z,doppler,power\n1,0.1,1,0,0,0,10\n2,0.05,1,0,0,0,10\n", "radar.csv:3: frame 2"},
+      {"radar time in frame", "radar.csv",
+       "frame,t,x,y,z,doppler,power\n1,0.1,1,0,0,0,10\n1,0.2,1,0,0,0,10\n", "radar.csv:3: time differs"},
+      {"truncated ply", "lidar/000003.ply", ply_good.substr(0, ply_good.size() - 30), "000003.ply: truncated at byte"},
+      {"ply nan", "lidar/000003.ply", ply_nan, "000003.ply: byte"},
+      {"ply property", "lidar/000003.ply", ply_bad_prop, "000003.ply: bad vertex properties"},
+      {"ply magic", "lidar/000003.ply", "PLY\n", "000003.ply: byte 0: not a PLY"},
+      {"missing scan", "lidar/000002.ply", "", "000002.ply: missing file"},
+      {"tum fields", "groundtruth.tum", "0 1 2 3 0 0 0\n", "groundtruth.tum:1: expected 8 fields"},
+      {"tum backwards", "groundtruth.tum", "0.1 0 0 0 0 0 0 1\n0.05 0 0 0 0 0 0 1\n", "groundtruth.tum:2: time"},
+      {"meta key", "meta.yaml", "sequence: x\ngravity: 9.81\nradar_frame_ms: 18.5\n", "meta.yaml: missing key 'rates'"},
+      {"meta number", "meta.yaml", slurp("ds_good/meta.yaml").replace(slurp("ds_good/meta.yaml").find("gravity: "), 9, "gravity: g"),
+       "meta.yaml: line 3: 'gravity' must be a number"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.name);
+    fs::remove_all("ds_bad");
+    fs::copy("ds_good", "ds_bad", fs::copy_options::recursive);
+    if (c.content.empty()) fs::remove(fs::path("ds_bad") / c.file);
+    else put(fs::path("ds_bad") / c.file, c.content);
+    DatasetReader r;
+    std::string err;
+    bool ok = r.open("ds_bad", &err);
+    if (ok && c.file.rfind("lidar/", 0) == 0) {
+      LidarScan s;
+      ok = r.read_scan(3, &s, &err);
+    }
+    CHECK_FALSE(ok);
+    INFO("error: " << err);
+    CHECK(contains(err, c.expect));
+  }
+  fs::remove_all("ds_bad");
+  fs::remove_all("ds_good");
+}
