@@ -238,21 +238,31 @@ struct Solver::Impl {
           const double* J = E.J.data() + P.J_offset[i];
           for (int q = P.pair_start[i]; q < P.pair_start[i + 1]; ++q) {
             const PairRef& pr = P.pairs[q];
-            double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};  // M(p, s) = sum J_a(:,p) J_b(:,s), row-major
+            double* dst = Hc + 9 * pr.k;
+            // M(p, s) = sum_rows W J_a(row, p) J_b(row, s); H(i, j) is column-major.
+            const int sp = pr.transpose ? 3 : 1, ss = pr.transpose ? 1 : 3;
+            if (dim == 1) {  // point-to-plane and Doppler: the common case, no temporaries
+              const double* Ja = J + 3 * pr.a;
+              const double* Jb = J + 3 * pr.b;
+              const double wa[3] = {W * Ja[0], W * Ja[1], W * Ja[2]};
+              if (!pr.transpose) {
+                for (int s = 0; s < 3; ++s)
+                  for (int p = 0; p < 3; ++p) dst[p + 3 * s] += wa[p] * Jb[s];
+              } else {
+                for (int p = 0; p < 3; ++p)
+                  for (int s = 0; s < 3; ++s) dst[s + 3 * p] += wa[p] * Jb[s];
+              }
+              continue;
+            }
+            double M[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
             for (int row = 0; row < dim; ++row) {
               const double* Ja = J + row * cols + 3 * pr.a;
               const double* Jb = J + row * cols + 3 * pr.b;
               for (int p = 0; p < 3; ++p)
                 for (int s = 0; s < 3; ++s) M[3 * p + s] += Ja[p] * Jb[s];
             }
-            double* dst = Hc + 9 * pr.k;
-            if (!pr.transpose) {
-              for (int p = 0; p < 3; ++p)
-                for (int s = 0; s < 3; ++s) dst[p + 3 * s] += W * M[3 * p + s];  // column-major
-            } else {
-              for (int p = 0; p < 3; ++p)
-                for (int s = 0; s < 3; ++s) dst[s + 3 * p] += W * M[3 * p + s];
-            }
+            for (int p = 0; p < 3; ++p)
+              for (int s = 0; s < 3; ++s) dst[sp * p + ss * s] += W * M[3 * p + s];
           }
           for (int q = P.grad_start[i]; q < P.grad_start[i + 1]; ++q) {
             const int a = P.grads[q].first, f = P.grads[q].second;

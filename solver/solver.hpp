@@ -33,7 +33,7 @@ struct SolverOptions {
   double max_diagonal = 1e32;
   int num_threads = 1;                   ///< 1 = serial path; results identical bit for bit
   LinearSolverType linear_solver = LinearSolverType::Auto;
-  int dense_max_dim = 200;               ///< Auto: dense LDLT up to this many dof (bench/README)
+  int dense_max_dim = 128;               ///< Auto: dense LDLT up to this many dof (measured crossover, bench/README.md)
   bool log_iterations = false;           ///< fill SolverResult::iterations_log
 
   bool is_valid(std::string* why) const;

@@ -598,15 +598,33 @@ int main(int argc, char** argv) {
   // Timed: the DESIGN.md section 10 protocol, 6 LM iterations cap and the section 5 tolerances.
   const int iters = 6;
   const double tol = 1e-6;
-  std::vector<double> ours, ours2;
+  // Side by side: every repetition runs ours (1 and 2 threads) and both Ceres peers, so
+  // load changes on the shared machine hit all of them alike; medians are reported.
+  std::vector<double> ours, ours2, ta, tn;
   OurRun last, last2;
-  for (int r = 0; r < reps; ++r) {
-    State st = initial_state(win);
-    last = our_solve(win, &st, iters, tol, 1, LinearSolverType::Auto, &solver);
-    ours.push_back(last.ms);
-    State st2 = initial_state(win);
-    last2 = our_solve(win, &st2, iters, tol, 2, LinearSolverType::Auto, &solver);
-    ours2.push_back(last2.ms);
+  double ceres_auto = -1, ceres_ana = -1, cost_auto = 0, cost_ana = 0, tight_auto = 0, tight_ana = 0;
+  int it_auto = 0, it_ana = 0;
+  const int window_reps = quick ? 3 : 9;
+  for (int r = 0; r < window_reps; ++r) {
+    for (int k = 0; k < 3; ++k) {  // ours is fast: take 3 samples per repetition
+      State st = initial_state(win);
+      last = our_solve(win, &st, iters, tol, 1, LinearSolverType::Auto, &solver);
+      ours.push_back(last.ms);
+      State st2 = initial_state(win);
+      last2 = our_solve(win, &st2, iters, tol, 2, LinearSolverType::Auto, &solver);
+      ours2.push_back(last2.ms);
+    }
+#ifdef TRAIL_HAVE_CERES
+    State a = initial_state(win), b = initial_state(win);
+    const CeresRun ra = ceres_solve(win, &a, true, iters, tol);
+    const CeresRun rb = ceres_solve(win, &b, false, iters, tol);
+    ta.push_back(ra.ms);
+    tn.push_back(rb.ms);
+    cost_auto = ra.final_cost;
+    cost_ana = rb.final_cost;
+    it_auto = ra.iterations;
+    it_ana = rb.iterations;
+#endif
   }
   // Converged (tight) solves for the cost agreement.
   State st_tight = initial_state(win), st_tight_c = initial_state(win);
@@ -617,25 +635,10 @@ int main(int argc, char** argv) {
     sol_diff = std::max(sol_diff, so3::boxminus(st_tight.x.rot.cp(i), st_tight_c.x.rot.cp(i)).norm());
     sol_diff = std::max(sol_diff, (st_tight.x.pos.cp(i) - st_tight_c.x.pos.cp(i)).norm());
   }
-
-  double ceres_auto = -1, ceres_ana = -1, cost_auto = 0, cost_ana = 0, tight_auto = 0, tight_ana = 0;
-  int it_auto = 0, it_ana = 0;
 #ifdef TRAIL_HAVE_CERES
+  ceres_auto = median(ta);
+  ceres_ana = median(tn);
   {
-    std::vector<double> ta, tn;
-    for (int r = 0; r < std::max(3, reps / 3); ++r) {
-      State a = initial_state(win), b = initial_state(win);
-      const CeresRun ra = ceres_solve(win, &a, true, iters, tol);
-      const CeresRun rb = ceres_solve(win, &b, false, iters, tol);
-      ta.push_back(ra.ms);
-      tn.push_back(rb.ms);
-      cost_auto = ra.final_cost;
-      cost_ana = rb.final_cost;
-      it_auto = ra.iterations;
-      it_ana = rb.iterations;
-    }
-    ceres_auto = median(ta);
-    ceres_ana = median(tn);
     State a = initial_state(win), b = initial_state(win);
     tight_auto = ceres_solve(win, &a, true, 50, 1e-12).final_cost;
     tight_ana = ceres_solve(win, &b, false, 50, 1e-12).final_cost;
