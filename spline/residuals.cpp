@@ -17,8 +17,8 @@ namespace {
 inline int eval_rot(const SplitSpline& traj, double t, bool need_rate, bool need_jac,
                     detail::So3Eval* e) {
   const SegmentIndex seg = traj.rot.segment(t);
-  detail::so3_eval(&traj.rot.cp(static_cast<std::size_t>(seg.s)), seg.s, seg.u, traj.dt(),
-                   need_rate, need_jac, e);
+  detail::so3_eval(&traj.rot.cp(static_cast<std::size_t>(seg.s)), traj.rot.rel_cache(seg.s),
+                   seg.s, seg.u, traj.dt(), need_rate, need_jac, e);
   return seg.s;
 }
 }  // namespace

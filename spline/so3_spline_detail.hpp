@@ -17,6 +17,8 @@
 #include <Eigen/Core>
 #include <array>
 
+#include "spline/spline.hpp"
+
 namespace trail::spline::detail {
 
 struct So3Eval {
@@ -37,9 +39,13 @@ inline Eigen::Matrix3d hat3(const Eigen::Vector3d& a) {
   return A;
 }
 
-/// Fills e for the 4 control points c[0..3] at normalised time u.
-void so3_eval(const Eigen::Matrix3d* c, int s, double u, double dt, bool need_rate,
-              bool need_jac, So3Eval* e);
+/// Fills e for the 4 control points c[0..3] at normalised time u. rel (may be null): cache
+/// entries rel[1..3] for the pairs (c[j-1], c[j]), used only where they still match.
+void so3_eval(const Eigen::Matrix3d* c, const So3RelLog* rel, int s, double u, double dt,
+              bool need_rate, bool need_jac, So3Eval* e);
+
+/// d = Log(Q), th = |d| and the JrInv coefficient beta (see spline.cpp).
+Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* th, double* beta);
 
 /// out[k] = G_R J_R[k] + G_w J_omega[k] for k = 0..3 (either G may be null).
 template <int M>

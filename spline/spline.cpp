@@ -52,7 +52,9 @@ inline void exp_and_jr(const Eigen::Vector3d& phi, double th, Eigen::Matrix3d* A
 // taken from the quaternion's half-angle terms so no extra trigonometry is needed and the
 // near-pi case stays finite. Every formula is invariant to the quaternion's scale, so the
 // (unit to rounding) quaternion of a rotation matrix needs no normalisation.
-inline Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* th_out, double* beta) {
+}  // namespace
+
+Eigen::Vector3d detail::log_rel(const Eigen::Matrix3d& Q, double* th_out, double* beta) {
   Eigen::Quaterniond q(Q);
   if (q.w() < 0.0) q.coeffs() = -q.coeffs();
   const Eigen::Vector3d v = q.vec();
@@ -77,21 +79,26 @@ inline Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* th_out, double*
   return d;
 }
 
-SegmentIndex find_segment(double t, double t0, double dt, std::size_t n) {
+namespace {
+
+[[noreturn]] __attribute__((noinline, cold)) void throw_out_of_range(double t, double t0,
+                                                                      double t_max, double dt,
+                                                                      std::size_t n) {
+  std::ostringstream os;
+  os.precision(12);
+  os << "spline: time t = " << t << " s is outside the valid range [" << t0 << ", " << t_max
+     << ") (" << n << " control points, dt = " << dt << " s)";
+  throw std::out_of_range(os.str());
+}
+
+inline SegmentIndex find_segment(double t, double t0, double dt, std::size_t n) {
   const double t_max = n >= 4 ? t0 + static_cast<double>(n - 3) * dt : t0;
-  if (!(t >= t0 && t < t_max)) {
-    std::ostringstream os;
-    os.precision(12);
-    os << "spline: time t = " << t << " s is outside the valid range [" << t0 << ", " << t_max
-       << ") (" << n << " control points, dt = " << dt << " s)";
-    throw std::out_of_range(os.str());
-  }
+  if (!(t >= t0 && t < t_max)) throw_out_of_range(t, t0, t_max, dt, n);
   const double x = (t - t0) / dt;
-  int s = static_cast<int>(std::floor(x));
+  int s = static_cast<int>(x);  // x >= 0 here, so truncation is floor
   // Rounding can put t just below t_max onto segment n-3; stay on the last valid one.
   const int s_last = static_cast<int>(n) - 4;
   if (s > s_last) s = s_last;
-  if (s < 0) s = 0;
   SegmentIndex out;
   out.s = s;
   out.u = x - static_cast<double>(s);
@@ -169,6 +176,31 @@ double So3Spline::t_max() const {
 bool So3Spline::contains(double t) const { return t >= t_min() && t < t_max(); }
 SegmentIndex So3Spline::segment(double t) const { return find_segment(t, t0_, dt_, cps_.size()); }
 
+void So3Spline::push_back(const Eigen::Matrix3d& R) {
+  cps_.push_back(R);
+  if (cps_.size() >= 2 && rel_.size() + 1 == cps_.size()) {
+    // The cache was complete up to the previous point: extend it by the new pair.
+    detail::So3RelLog entry;
+    entry.R_a = cps_[cps_.size() - 2];
+    entry.R_b = R;
+    entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
+    rel_.push_back(entry);
+  } else if (cps_.size() == 1) {
+    rel_.assign(1, detail::So3RelLog{});  // rel_[0] is a placeholder
+  }
+}
+
+void So3Spline::update_cache() {
+  rel_.resize(cps_.size());
+  for (std::size_t i = 1; i < cps_.size(); ++i) {
+    detail::So3RelLog& entry = rel_[i];
+    if (entry.R_a == cps_[i - 1] && entry.R_b == cps_[i]) continue;
+    entry.R_a = cps_[i - 1];
+    entry.R_b = cps_[i];
+    entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
+  }
+}
+
 Eigen::Matrix3d So3Spline::rotation(double t, So3Jacobian* J) const {
   Eigen::Matrix3d R;
   rotation_and_rate(t, &R, nullptr, J, nullptr);
@@ -183,13 +215,19 @@ Eigen::Vector3d So3Spline::angular_velocity(double t, So3Jacobian* J) const {
 
 namespace detail {
 
-void so3_eval(const Eigen::Matrix3d* c, int s, double u, double dt, bool need_rate,
-              bool need_jac, So3Eval* e) {
+void so3_eval(const Eigen::Matrix3d* c, const So3RelLog* rel, int s, double u, double dt,
+              bool need_rate, bool need_jac, So3Eval* e) {
   e->s = s;
   cumulative_basis(u, dt, &e->lambda, need_rate ? &e->dlambda : nullptr, nullptr);
   for (int j = 1; j <= 3; ++j) {
     double th, beta;
-    e->d[j] = log_rel(c[j - 1].transpose() * c[j], &th, need_jac ? &beta : nullptr);
+    if (rel && rel[j].R_a == c[j - 1] && rel[j].R_b == c[j]) {
+      e->d[j] = rel[j].d;
+      th = rel[j].th;
+      beta = rel[j].beta;
+    } else {
+      e->d[j] = log_rel(c[j - 1].transpose() * c[j], &th, need_jac ? &beta : nullptr);
+    }
     const double lj = e->lambda[j];
     exp_and_jr(lj * e->d[j], std::abs(lj) * th, &e->A[j], need_jac ? &e->M[j] : nullptr);
     if (need_jac) {
@@ -219,8 +257,8 @@ void So3Spline::rotation_and_rate(double t, Eigen::Matrix3d* R_out, Eigen::Vecto
   const bool need_rate = omega_out || J_omega;
   const bool need_jac = J_R || J_omega;
   detail::So3Eval e;
-  detail::so3_eval(&cps_[static_cast<std::size_t>(seg.s)], seg.s, seg.u, dt_, need_rate,
-                   need_jac, &e);
+  detail::so3_eval(&cps_[static_cast<std::size_t>(seg.s)], rel_cache(seg.s), seg.s, seg.u, dt_,
+                   need_rate, need_jac, &e);
   if (R_out) *R_out = e.R;
   if (omega_out) *omega_out = e.w[3];
   const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();

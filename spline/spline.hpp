@@ -36,6 +36,18 @@ struct RdJacobian {
   std::array<double, 4> w{};
 };
 
+namespace detail {
+/// Cached relative rotation of the control point pair (R_a, R_b) = (c_{i-1}, c_i):
+/// d = Log(R_a^T R_b), th = |d|, beta = the K^2 coefficient of JrInv(d). The copies of R_a and
+/// R_b let an evaluation check, bit for bit, that the entry still matches the control points.
+struct So3RelLog {
+  Eigen::Matrix3d R_a = Eigen::Matrix3d::Zero();  ///< zero: never matches a rotation
+  Eigen::Matrix3d R_b = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  double th = 0.0, beta = 0.0;
+};
+}  // namespace detail
+
 /// Segment lookup shared by both splines.
 struct SegmentIndex {
   int s = 0;      ///< segment index
@@ -83,7 +95,8 @@ class So3Spline {
   bool contains(double t) const;
   SegmentIndex segment(double t) const;  ///< throws std::out_of_range
 
-  void push_back(const Eigen::Matrix3d& R) { cps_.push_back(R); }
+  /// Appends a control point (and caches its relative rotation, see update_cache()).
+  void push_back(const Eigen::Matrix3d& R);
   Eigen::Matrix3d& cp(std::size_t i) { return cps_[i]; }
   const Eigen::Matrix3d& cp(std::size_t i) const { return cps_[i]; }
   std::vector<Eigen::Matrix3d>& cps() { return cps_; }
@@ -97,9 +110,22 @@ class So3Spline {
   void rotation_and_rate(double t, Eigen::Matrix3d* R, Eigen::Vector3d* omega,
                          So3Jacobian* J_R, So3Jacobian* J_omega) const;
 
+  /// Recomputes the cached Log(R_{i-1}^T R_i) of every control point pair. Call it after
+  /// changing control points through cp()/cps() (e.g. after each solver step), before
+  /// evaluating in parallel. The cache only saves time: an evaluation compares each entry
+  /// with the current control points and recomputes a stale one on the fly, so forgetting
+  /// this call is never wrong, only slower. Not safe concurrently with evaluation.
+  void update_cache();
+  /// Cache entries for segment s (entry j belongs to the pair (c_{s+j-1}, c_{s+j}));
+  /// null when the cache does not reach that far. Internal use.
+  const detail::So3RelLog* rel_cache(int s) const {
+    return rel_.size() >= static_cast<std::size_t>(s) + 4 ? &rel_[static_cast<std::size_t>(s)] : nullptr;
+  }
+
  private:
   double t0_, dt_;
   std::vector<Eigen::Matrix3d> cps_;
+  std::vector<detail::So3RelLog> rel_;  ///< rel_[i]: pair (c_{i-1}, c_i); rel_[0] unused
 };
 
 /// The split-pose trajectory of the body (= IMU) frame: R_W_I(t) and p_W_I(t) on the same

@@ -330,3 +330,37 @@ TEST_CASE("spline: a spline fitted to a helix reproduces velocity, acceleration 
   CHECK(max_R < 1e-7);
   CHECK(max_w < 1e-5);
 }
+
+TEST_CASE("spline: the relative-rotation cache never changes a result", "[spline]") {
+  std::mt19937_64 rng(31);
+  const SplitSpline traj = random_split_spline(rng, default_opts());
+  const double t = traj.t0() + 2.37 * traj.dt();
+  // Edit control points in place (as a solver does), leaving the cache stale.
+  SplitSpline edited = traj;
+  edited.rot.cp(3) = so3::boxplus(edited.rot.cp(3), Eigen::Vector3d(0.2, -0.1, 0.3));
+  // Reference: the same control points pushed afresh (a fully consistent cache).
+  SplitSpline fresh(traj.t0(), traj.dt());
+  for (std::size_t i = 0; i < traj.size(); ++i) fresh.push_back(edited.rot.cp(i), edited.pos.cp(i));
+  // No cache at all: control points appended through cps() bypass push_back.
+  So3Spline uncached(traj.t0(), traj.dt());
+  for (std::size_t i = 0; i < traj.size(); ++i) uncached.cps().push_back(edited.rot.cp(i));
+
+  auto eval = [&](const So3Spline& sp) {
+    Eigen::Matrix3d R;
+    Eigen::Vector3d w;
+    So3Jacobian JR, Jw;
+    sp.rotation_and_rate(t, &R, &w, &JR, &Jw);
+    Eigen::Matrix<double, 3, 28> out;
+    out << R, w, JR.d_val[0], JR.d_val[1], JR.d_val[2], JR.d_val[3], Jw.d_val[0], Jw.d_val[1],
+        Jw.d_val[2], Jw.d_val[3];
+    return out;
+  };
+  const auto ref = eval(fresh.rot);
+  CHECK((eval(edited.rot) - ref).norm() == 0.0);  // stale entries recomputed on the fly
+  CHECK((eval(uncached) - ref).norm() == 0.0);
+  edited.rot.update_cache();
+  uncached.update_cache();
+  CHECK((eval(edited.rot) - ref).norm() == 0.0);
+  CHECK((eval(uncached) - ref).norm() == 0.0);
+  CHECK((eval(traj.rot) - ref).norm() > 0.0);  // the edit did matter
+}
