@@ -1,9 +1,10 @@
 # Sub-command sources; each cmd_<name>.cpp owns one sub-command.
 add_executable(trail_odom main.cpp cmd_jacobians.cpp cmd_simulate.cpp cmd_run.cpp
-                          cmd_eval.cpp cmd_demo.cpp)
+                          cmd_eval.cpp cmd_demo.cpp run_support.cpp)
 trail_configure_target(trail_odom)
 target_include_directories(trail_odom PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(trail_odom PRIVATE CLI11::CLI11)
+target_compile_definitions(trail_odom PRIVATE TRAIL_TOOLS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(trail_odom PRIVATE CLI11::CLI11 yaml-cpp)
 foreach(lib trail_spline trail_solver trail_sensors trail_frontend trail_estimator)
   if(TARGET ${lib})
     target_link_libraries(trail_odom PRIVATE ${lib})
