@@ -118,6 +118,24 @@ TEST_CASE("Assembled H, g match a dense reference J^T W J", "[solver][assembly]"
   World w = make_world(10, rng);
   Problem P;
   fill_problem(w, 60, rng, &P);
+  // Scalar residuals with blocks in descending id order exercise the dim-1 fast path and the
+  // transposed off-diagonal blocks.
+  for (int k = 0; k < 30; ++k) {
+    const int a = 1 + k % 9, b = k % a;
+    const Eigen::Vector3d* va = &w.v[a];
+    const Eigen::Matrix3d* Rb = &w.R[b];
+    const Eigen::Vector3d c(0.3 * k, -0.1, 0.2);
+    P.add_residual(1, {P.find_block(va->data()), P.find_block(Rb->data())}, [va, Rb, c](double* r, double* J) {
+      const Eigen::Vector3d y = Rb->transpose() * *va;
+      r[0] = c.dot(y) - 1.0;
+      if (J) {
+        Eigen::Map<Eigen::Matrix<double, 1, 6>> Jm(J);
+        Jm.leftCols<3>() = c.transpose() * Rb->transpose();
+        Jm.rightCols<3>() = c.transpose() * hat(y);
+      }
+      return true;
+    }, ResidualWeight(2.0, 1.5, Loss::cauchy(1.0)));
+  }
   NormalEquations ne;
   Solver s;
   REQUIRE(s.linearize(P, &ne));
@@ -127,15 +145,16 @@ TEST_CASE("Assembled H, g match a dense reference J^T W J", "[solver][assembly]"
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
   Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
   for (std::size_t i = 0; i < P.num_residuals(); ++i) {
-    Eigen::Vector3d r;
-    Eigen::Matrix<double, 3, 9, Eigen::RowMajor> J;
+    const int dim = P.residual_dim(i), nb = static_cast<int>(P.residual_blocks(i).size());
+    Eigen::VectorXd r(dim);
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J(dim, 3 * nb);
     REQUIRE(P.residual(i).evaluate(r.data(), J.data()));
     double cost, W;
     apply_weight(P.weight(i), r.squaredNorm(), &cost, &W);
-    Eigen::MatrixXd Jf = Eigen::MatrixXd::Zero(3, n);
-    for (int a = 0; a < 3; ++a) {
+    Eigen::MatrixXd Jf = Eigen::MatrixXd::Zero(dim, n);
+    for (int a = 0; a < nb; ++a) {
       const int c = col[P.residual_blocks(i)[a]];
-      if (c >= 0) Jf.middleCols(c, 3) += J.middleCols<3>(3 * a);
+      if (c >= 0) Jf.middleCols(c, 3) += J.middleCols(3 * a, 3);
     }
     H += W * Jf.transpose() * Jf;
     g += W * Jf.transpose() * r;
