@@ -176,3 +176,30 @@ TEST_CASE("bounded map radius removes far cells", "[frontend][map]") {
   CHECK(map.empty());
   CHECK(map.numCells() == 0);
 }
+
+#include "frontend/normals.hpp"
+#include "frontend/radar_filter.hpp"
+#include "frontend/weighting.hpp"
+
+TEST_CASE("default options of every frontend stage are valid; bad ones say why", "[frontend]") {
+  CHECK(LocalMapOptions{}.isValid());
+  CHECK(NormalOptions{}.isValid());
+  CHECK(DegeneracyOptions{}.isValid());
+  CHECK(WeightOptions{}.isValid());
+  CHECK(RadarFilterOptions{}.isValid());
+  CHECK(EgoVelocityOptions{}.isValid());
+  std::string why;
+  LocalMapOptions m;
+  m.knn = 100;
+  CHECK_FALSE(m.isValid(&why));
+  CHECK(why.find("knn") != std::string::npos);
+  DegeneracyOptions d;
+  d.tau = 1.5;
+  CHECK_FALSE(d.isValid(&why));
+  WeightOptions w;
+  w.eta = -1.0;
+  CHECK_FALSE(w.isValid(&why));
+  RadarFilterOptions r;
+  r.delta_v_mps = 0.0;
+  CHECK_FALSE(r.isValid(&why));
+}
