@@ -40,7 +40,7 @@ Eigen::Vector3d Log(const Eigen::Matrix3d& R) {
   const Eigen::Vector3d v = q.vec();
   const double s = v.norm();
   if (s < 1e-10) {
-    // theta ~= 2 s; Log ~= 2 v (1 + s^2/(6 w^2)) to second order.
+    // theta = 2 atan(s/w) ~= (2 s/w)(1 - s^2/(3 w^2)), so Log ~= 2 v/w (1 - s^2/(3 w^2)).
     return 2.0 * v / q.w() * (1.0 - s * s / (3.0 * q.w() * q.w()));
   }
   const double theta = 2.0 * std::atan2(s, q.w());
