@@ -1,6 +1,8 @@
 // One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 #include "estimator/estimator_impl.hpp"
 #include "estimator/factors.hpp"
@@ -70,20 +72,32 @@ void Estimator::Impl::rebind_prior() {
 
 void Estimator::Impl::extend_spline(double t_a, double t_b) {
   // New control points from the IMU integrated from the previous window's end state
-  // (DESIGN.md 5, time), control point i sitting at t_{i-1}.
-  if (traj->contains(t_b)) return;
+  // (DESIGN.md 5, time), control point i sitting at t_{i-1}. Control points that no residual
+  // of earlier windows touched (those beyond the last data segment + 3, e.g. c_{s+3} when
+  // t_a falls on a knot) still hold an old extrapolation: they are re-initialised too,
+  // otherwise the first segments of the window mix two inconsistent propagations.
   NavState x0;
   x0.R = traj->rot.rotation(t_a);
   x0.p = traj->pos.position(t_a);
   x0.v = traj->pos.velocity(t_a);
+  const double t_last_data = std::max(traj->t_min(), t_a - 1e-9);
+  const std::size_t first_free = std::size_t(traj->rot.segment(t_last_data).s + 4);
+  std::size_t n_needed = traj->size();
+  while (traj->t0() + (double(n_needed) - 3.0) * traj->dt() <= t_b) ++n_needed;
   std::vector<double> times;
-  std::size_t n = traj->size();
-  while (traj->t0() + (double(n) - 3.0) * traj->dt() <= t_b) {
-    times.push_back(std::max(t_a, traj->t0() + (double(n) - 1.0) * traj->dt()));
-    ++n;
-  }
+  for (std::size_t i = first_free; i < n_needed; ++i)
+    times.push_back(std::max(t_a, traj->t0() + (double(i) - 1.0) * traj->dt()));
   const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times);
-  for (const auto& x : xs) traj->push_back(so3::orthonormalize(x.R), x.p);
+  for (std::size_t k = 0; k < xs.size(); ++k) {
+    const std::size_t i = first_free + k;
+    const Matrix3d R = so3::orthonormalize(xs[k].R);
+    if (i < traj->size()) {
+      traj->rot.cp(i) = R;
+      traj->pos.cp(i) = xs[k].p;
+    } else {
+      traj->push_back(R, xs[k].p);
+    }
+  }
 }
 
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
@@ -125,7 +139,13 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     if (velocity_prior_ok && traj->contains(f.t)) {
       frontend::RadarFilterOptions ro;
       ro.delta_v_mps = opt.delta_v_mps;
-      fr = frontend::filterByVelocity(f.detections, spline::radar_velocity(*traj, f.t, T_I_R), ro);
+      const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
+      fr = frontend::filterByVelocity(f.detections, v_pred, ro);
+      if (std::getenv("TRAIL_DEBUG2")) {
+        const auto ls = frontend::ransacEgoVelocity(f.detections, rng);
+        std::fprintf(stderr, "frame t %.3f pred %.3f %.3f %.3f  ransac %.3f %.3f %.3f ok %d inl %zu/%zu\n", f.t,
+                     v_pred.x(), v_pred.y(), v_pred.z(), ls.v_R.x(), ls.v_R.y(), ls.v_R.z(), int(ls.ok), fr.inliers.size(), f.detections.size());
+      }
     } else {
       frontend::EgoVelocityOptions eo;
       eo.inlier_threshold_mps = opt.ransac_threshold_mps;
@@ -407,6 +427,12 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   }
   diag.ms_mapping = ms_since(t_map);
 
+  if (std::getenv("TRAIL_DEBUG")) {
+    std::fprintf(stderr, "scan %lld s_a %d s_b %d n %zu t_a %.4f t_b %.4f t_max %.4f\n", (long long)diag.scan_id, s_a, s_b, traj->size(), t_a, t_b, traj->t_max());
+    for (double tt = t_a; tt < traj->t_max(); tt += 0.01)
+      std::fprintf(stderr, "  t %.4f seg %d p %.3f %.3f %.3f\n", tt, traj->rot.segment(tt).s, traj->pos.position(tt).x(), traj->pos.position(tt).y(), traj->pos.position(tt).z());
+    for (int c = s_a; c < int(traj->size()); ++c) std::fprintf(stderr, "  cp %d %.3f %.3f %.3f\n", c, traj->pos.cp(c).x(), traj->pos.cp(c).y(), traj->pos.cp(c).z());
+  }
   ScanResult res;
   res.has_pose = true;
   res.t = t_b;

@@ -6,3 +6,4 @@ bash scripts/install-deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j2 --target trail_odom
 ./build/tools/trail_odom jacobians
+./build/tools/trail_odom demo --scene tunnel --out out/demo "$@"

@@ -28,7 +28,7 @@ struct DemoArgs {
   double duration = 0.0;
   int points = 0;
   std::vector<std::string> modes{"lio", "fixed", "full"};
-  bool no_plots = false, quiet = false;
+  bool no_plots = false, quiet = false, clean = false;
 };
 
 int demo(const DemoArgs& a) {
@@ -42,6 +42,7 @@ int demo(const DemoArgs& a) {
   so.seed = a.seed;
   so.duration_s = a.duration;
   so.lidar_points_per_scan = a.points;
+  so.clean = a.clean;
   std::unique_ptr<sensors::Simulator> sim;
   try {
     sim = std::make_unique<sensors::Simulator>(scene, so);
@@ -149,6 +150,7 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--points", a->points, "LiDAR points per scan (0 = default 20000)");
   cmd->add_option("--modes", a->modes, "modes to run")->capture_default_str();
   cmd->add_option("--config", a->config, "YAML file with estimator options");
+  cmd->add_flag("--clean", a->clean, "simulate without noise, biases, outliers and moving objects");
   cmd->add_flag("--no-plots", a->no_plots, "skip the PNG plots");
   cmd->add_flag("--quiet", a->quiet, "no progress bar");
   cmd->callback([a] {
