@@ -1,8 +1,6 @@
 // One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order.
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 #include "estimator/estimator_impl.hpp"
 #include "estimator/factors.hpp"
@@ -14,6 +12,10 @@ namespace trail::estimator {
 using namespace detail;
 
 namespace {
+
+/// Window membership tolerance [s]: boundaries computed as sums of periods land a few ulps
+/// off the knots; a sample stamped exactly at t_b belongs to the next window.
+constexpr double kTimeEps = 1e-9;
 
 struct DopplerObs {
   double t;
@@ -81,7 +83,12 @@ void Estimator::Impl::extend_spline(double t_a, double t_b) {
   x0.p = traj->pos.position(t_a);
   x0.v = traj->pos.velocity(t_a);
   const double t_last_data = std::max(traj->t_min(), t_a - 1e-9);
-  const std::size_t first_free = std::size_t(traj->rot.segment(t_last_data).s + 4);
+  std::size_t first_free = std::size_t(traj->rot.segment(t_last_data).s + 4);
+  // Never move a control point the prior holds (its linearisation point would no longer
+  // match): with t_b a hair past a knot, a sample at t_b - 0 touches one more point.
+  for (const auto& tag : prior_tags)
+    if (tag.kind == BlockTag::kRot || tag.kind == BlockTag::kPos)
+      first_free = std::max(first_free, std::size_t(tag.index) + 1);
   std::size_t n_needed = traj->size();
   while (traj->t0() + (double(n_needed) - 3.0) * traj->dt() <= t_b) ++n_needed;
   std::vector<double> times;
@@ -122,10 +129,10 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // Window data, half-open [t_a, t_b).
   std::vector<const sensors::ImuSample*> imu_w;
   for (const auto& m : imu)
-    if (m.t >= t_a && m.t < t_b) imu_w.push_back(&m);
+    if (m.t >= t_a - kTimeEps && m.t < t_b - kTimeEps) imu_w.push_back(&m);
   std::vector<sensors::RadarFrame> frames;
-  while (!radar.empty() && radar.front().t < t_b) {
-    if (radar.front().t >= t_a) frames.push_back(std::move(radar.front()));
+  while (!radar.empty() && radar.front().t < t_b - kTimeEps) {
+    if (radar.front().t >= t_a - kTimeEps) frames.push_back(std::move(radar.front()));
     radar.pop_front();
   }
   diag.radar_frames = int(frames.size());
@@ -141,11 +148,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
       fr = frontend::filterByVelocity(f.detections, v_pred, ro);
-      if (std::getenv("TRAIL_DEBUG2")) {
-        const auto ls = frontend::ransacEgoVelocity(f.detections, rng);
-        std::fprintf(stderr, "frame t %.3f pred %.3f %.3f %.3f  ransac %.3f %.3f %.3f ok %d inl %zu/%zu\n", f.t,
-                     v_pred.x(), v_pred.y(), v_pred.z(), ls.v_R.x(), ls.v_R.y(), ls.v_R.z(), int(ls.ok), fr.inliers.size(), f.detections.size());
-      }
     } else {
       frontend::EgoVelocityOptions eo;
       eo.inlier_threshold_mps = opt.ransac_threshold_mps;
@@ -245,7 +247,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     std::vector<sensors::LidarPoint> in_window;
     in_window.reserve(scan->points.size());
     for (const auto& pt : scan->points) {
-      if (pt.t < t_a || pt.t >= t_b || !pt.p_L.allFinite()) {
+      if (pt.t < t_a - kTimeEps || pt.t >= t_b - kTimeEps || !pt.p_L.allFinite()) {
         ++diag.lidar_dropped_overlap;
         continue;
       }
@@ -427,12 +429,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   }
   diag.ms_mapping = ms_since(t_map);
 
-  if (std::getenv("TRAIL_DEBUG")) {
-    std::fprintf(stderr, "scan %lld s_a %d s_b %d n %zu t_a %.4f t_b %.4f t_max %.4f\n", (long long)diag.scan_id, s_a, s_b, traj->size(), t_a, t_b, traj->t_max());
-    for (double tt = t_a; tt < traj->t_max(); tt += 0.01)
-      std::fprintf(stderr, "  t %.4f seg %d p %.3f %.3f %.3f\n", tt, traj->rot.segment(tt).s, traj->pos.position(tt).x(), traj->pos.position(tt).y(), traj->pos.position(tt).z());
-    for (int c = s_a; c < int(traj->size()); ++c) std::fprintf(stderr, "  cp %d %.3f %.3f %.3f\n", c, traj->pos.cp(c).x(), traj->pos.cp(c).y(), traj->pos.cp(c).z());
-  }
   ScanResult res;
   res.has_pose = true;
   res.t = t_b;

@@ -75,7 +75,11 @@ class DenseLdlt final : public LinearSolver {
     }
     const Eigen::VectorXd D = ldlt_.vectorD();
     const double dmax = D.size() ? D.cwiseAbs().maxCoeff() : 0.0;
-    const double tiny = std::numeric_limits<double>::epsilon() * std::max<Eigen::Index>(1, D.size()) * dmax;
+    // Window problems span a wide range of information (bias random walk ~1e10 next to
+    // weakly observed directions ~1e-2), so the pivot test is far below eps * dmax: it only
+    // rejects pivots that are zero or negative up to rounding.
+    const double eps = std::numeric_limits<double>::epsilon();
+    const double tiny = eps * std::sqrt(eps) * dmax;
     for (Eigen::Index i = 0; i < D.size(); ++i) {
       if (!(D(i) > tiny)) {
         if (message)
