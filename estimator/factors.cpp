@@ -25,93 +25,42 @@ void put_spline(double* J, int cols, const ResidualJacobian<M>& RJ, bool with_po
   if (with_bias) put<M>(J, cols, with_pos ? 8 : 4, RJ.d_bias);
 }
 
-class GyroFactor final : public solver::ResidualBlock {
+inline void store(double* r, const Vector3d& v) { Eigen::Map<Vector3d>(r, 3) = v; }
+inline void store(double* r, double v) { *r = v; }
+
+/// One adaptor for every spline residual: Eval(traj, t, ResidualJacobian<M>*) returns the
+/// residual (Vector3d or double); blocks are 4 rotation, optionally 4 position, optionally
+/// one bias (factors.hpp).
+template <int M, class Eval>
+class SplineFactor final : public solver::ResidualBlock {
  public:
-  GyroFactor(const SplitSpline& traj, double t, const Vector3d& gyro, const Vector3d* b_g)
-      : traj_(traj), t_(t), gyro_(gyro), b_g_(b_g) {}
-  int dim() const override { return 3; }
+  SplineFactor(const SplitSpline& traj, double t, bool with_pos, bool with_bias, Eval eval)
+      : traj_(traj), t_(t), with_pos_(with_pos), with_bias_(with_bias), eval_(std::move(eval)) {}
+  int dim() const override { return M; }
   bool evaluate(double* r, double* J) const override {
     if (!traj_.contains(t_)) return false;
-    ResidualJacobian<3> RJ;
-    const Vector3d res = spline::gyro_residual(traj_, t_, *b_g_, gyro_, J ? &RJ : nullptr);
-    Eigen::Map<Vector3d> r_out(r);
-    r_out = res;
-    if (J) put_spline<3>(J, 15, RJ, false, true);
+    ResidualJacobian<M> RJ;
+    store(r, eval_(traj_, t_, J ? &RJ : nullptr));
+    if (J) {
+      const int cols = 3 * (4 + (with_pos_ ? 4 : 0) + (with_bias_ ? 1 : 0));
+      put_spline<M>(J, cols, RJ, with_pos_, with_bias_);
+    }
     return true;
   }
 
  private:
   const SplitSpline& traj_;
   double t_;
-  Vector3d gyro_;
-  const Vector3d* b_g_;
+  bool with_pos_, with_bias_;
+  Eval eval_;
 };
 
-class AccelFactor final : public solver::ResidualBlock {
- public:
-  AccelFactor(const SplitSpline& traj, double t, const Vector3d& acc, const Vector3d& g_W,
-              const Vector3d* b_a)
-      : traj_(traj), t_(t), acc_(acc), g_W_(g_W), b_a_(b_a) {}
-  int dim() const override { return 3; }
-  bool evaluate(double* r, double* J) const override {
-    if (!traj_.contains(t_)) return false;
-    ResidualJacobian<3> RJ;
-    const Vector3d res = spline::accel_residual(traj_, t_, *b_a_, acc_, g_W_, J ? &RJ : nullptr);
-    Eigen::Map<Vector3d> r_out(r);
-    r_out = res;
-    if (J) put_spline<3>(J, 27, RJ, true, true);
-    return true;
-  }
-
- private:
-  const SplitSpline& traj_;
-  double t_;
-  Vector3d acc_, g_W_;
-  const Vector3d* b_a_;
-};
-
-class DopplerFactor final : public solver::ResidualBlock {
- public:
-  DopplerFactor(const SplitSpline& traj, double t, const spline::Extrinsic& T_I_R,
-                const Vector3d& l_R, double doppler)
-      : traj_(traj), t_(t), T_I_R_(T_I_R), l_R_(l_R), doppler_(doppler) {}
-  int dim() const override { return 1; }
-  bool evaluate(double* r, double* J) const override {
-    if (!traj_.contains(t_)) return false;
-    ResidualJacobian<1> RJ;
-    *r = spline::doppler_residual(traj_, t_, T_I_R_, l_R_, doppler_, J ? &RJ : nullptr);
-    if (J) put_spline<1>(J, 24, RJ, true, false);
-    return true;
-  }
-
- private:
-  const SplitSpline& traj_;
-  double t_;
-  spline::Extrinsic T_I_R_;
-  Vector3d l_R_;
-  double doppler_;
-};
-
-class PointPlaneFactor final : public solver::ResidualBlock {
- public:
-  PointPlaneFactor(const SplitSpline& traj, double t, const spline::Extrinsic& T_I_L,
-                   const Vector3d& p_L, const Vector3d& n_W, const Vector3d& q_W)
-      : traj_(traj), t_(t), T_I_L_(T_I_L), p_L_(p_L), n_W_(n_W), q_W_(q_W) {}
-  int dim() const override { return 1; }
-  bool evaluate(double* r, double* J) const override {
-    if (!traj_.contains(t_)) return false;
-    ResidualJacobian<1> RJ;
-    *r = spline::point_to_plane_residual(traj_, t_, T_I_L_, p_L_, n_W_, q_W_, J ? &RJ : nullptr);
-    if (J) put_spline<1>(J, 24, RJ, true, false);
-    return true;
-  }
-
- private:
-  const SplitSpline& traj_;
-  double t_;
-  spline::Extrinsic T_I_L_;
-  Vector3d p_L_, n_W_, q_W_;
-};
+template <int M, class Eval>
+std::unique_ptr<solver::ResidualBlock> make_spline_factor(const SplitSpline& traj, double t,
+                                                          bool with_pos, bool with_bias,
+                                                          Eval eval) {
+  return std::make_unique<SplineFactor<M, Eval>>(traj, t, with_pos, with_bias, std::move(eval));
+}
 
 class BiasWalkFactor final : public solver::ResidualBlock {
  public:
@@ -199,24 +148,38 @@ std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, SplitSpline
 
 std::unique_ptr<solver::ResidualBlock> make_gyro_factor(const SplitSpline& traj, double t,
                                                         const Vector3d& gyro, const Vector3d* b_g) {
-  return std::make_unique<GyroFactor>(traj, t, gyro, b_g);
+  return make_spline_factor<3>(traj, t, false, true,
+                               [gyro, b_g](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
+                                 return spline::gyro_residual(tr, tt, *b_g, gyro, J);
+                               });
 }
 std::unique_ptr<solver::ResidualBlock> make_accel_factor(const SplitSpline& traj, double t,
                                                          const Vector3d& acc, const Vector3d& g_W,
                                                          const Vector3d* b_a) {
-  return std::make_unique<AccelFactor>(traj, t, acc, g_W, b_a);
+  return make_spline_factor<3>(
+      traj, t, true, true, [acc, g_W, b_a](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
+        return spline::accel_residual(tr, tt, *b_a, acc, g_W, J);
+      });
 }
 std::unique_ptr<solver::ResidualBlock> make_doppler_factor(const SplitSpline& traj, double t,
                                                            const spline::Extrinsic& T_I_R,
                                                            const Vector3d& l_R, double doppler) {
-  return std::make_unique<DopplerFactor>(traj, t, T_I_R, l_R, doppler);
+  return make_spline_factor<1>(
+      traj, t, true, false,
+      [T_I_R, l_R, doppler](const SplitSpline& tr, double tt, ResidualJacobian<1>* J) {
+        return spline::doppler_residual(tr, tt, T_I_R, l_R, doppler, J);
+      });
 }
 std::unique_ptr<solver::ResidualBlock> make_point_plane_factor(const SplitSpline& traj, double t,
                                                                const spline::Extrinsic& T_I_L,
                                                                const Vector3d& p_L,
                                                                const Vector3d& n_W,
                                                                const Vector3d& q_W) {
-  return std::make_unique<PointPlaneFactor>(traj, t, T_I_L, p_L, n_W, q_W);
+  return make_spline_factor<1>(
+      traj, t, true, false,
+      [T_I_L, p_L, n_W, q_W](const SplitSpline& tr, double tt, ResidualJacobian<1>* J) {
+        return spline::point_to_plane_residual(tr, tt, T_I_L, p_L, n_W, q_W, J);
+      });
 }
 std::unique_ptr<solver::ResidualBlock> make_bias_walk_factor(const Vector3d* b_k,
                                                              const Vector3d* b_km1) {
