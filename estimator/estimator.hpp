@@ -49,6 +49,7 @@ struct ScanDiagnostics {
   double alpha_min = 1.0, alpha_mean = 1.0, alpha_max = 1.0;
   double prior_pos_info_trace = 0.0;
   int plane_matches = 0;
+  int association_rounds = 0;  ///< joint solves run (a round with unchanged matches is skipped)
   int iterations = 0;
   double final_cost = 0.0;
   // Stage times [ms], accounted as the paper's runtime table does: `reweight` is the scan

@@ -81,6 +81,11 @@ struct Estimator::Impl {
   bool velocity_prior_ok = false;
   frontend::LocalMap map;
   solver::Solver solver;
+  // Per-window scratch kept between windows (a 20k-point scan otherwise pays for fresh pages
+  // on every call); contents are meaningless outside run_window.
+  frontend::ScanPreprocessor preprocessor;
+  frontend::VoxelSelector residual_selector;
+  std::vector<sensors::LidarPoint> scratch_in_window;
   std::mt19937_64 rng{0x7a11u};
   /// Doppler sign check (DESIGN.md 8 / issue: radar alone cannot tell the sign): its own
   /// random stream, so that the check never changes the filter's RANSAC draws.

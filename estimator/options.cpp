@@ -84,6 +84,8 @@ bool Options::is_valid(std::string* why) const {
     return fail(why, "max_normal_support", "must be >= max_normal_samples");
   if (ri_max_iterations < 0) return fail(why, "ri_max_iterations", "must be >= 0");
   if (association_rounds < 1) return fail(why, "association_rounds", "must be >= 1");
+  if (!(reassociation_move_m >= 0.0 && std::isfinite(reassociation_move_m)))
+    return fail(why, "reassociation_move_m", "must be a finite number >= 0");
   if (lm_iterations_per_round < 1) return fail(why, "lm_iterations_per_round", "must be >= 1");
   if (num_threads < 1) return fail(why, "num_threads", "must be >= 1");
   if (rio_window_s < knot_dt_s) return fail(why, "rio_window_s", "must be >= knot_dt_s");

@@ -68,11 +68,12 @@ struct Options {
 
   // --- solve -------------------------------------------------------------------------
   int ri_max_iterations = 5;
-  int association_rounds = 2;
+  int association_rounds = 2;       ///< at most; a round whose matches would not change is skipped
+  double reassociation_move_m = 0.02;  ///< [m] a later round re-associates only points that moved more
   int lm_iterations_per_round = 3;
   double relative_cost_tolerance = 1e-6;
   double step_tolerance = 1e-6;
-  int num_threads = 1;  ///< threads for the solver's assembly (1 = serial path)
+  int num_threads = 1;  ///< threads for the solver's evaluation/assembly and the association (1 = serial path)
 
   // --- start-up ----------------------------------------------------------------------
   double still_duration_s = 1.0;        ///< standstill needed before the first window

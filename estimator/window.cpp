@@ -411,7 +411,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<PlanePoint> map_pts;     // map update set
   frontend::Degeneracy deg;
   if (scan) {
-    std::vector<sensors::LidarPoint> in_window;
+    std::vector<sensors::LidarPoint>& in_window = scratch_in_window;
+    in_window.clear();
     in_window.reserve(scan->points.size());
     for (const auto& pt : scan->points) {
       if (!in_span(pt.t, t_a, t_b) || !pt.p_L.allFinite()) {
@@ -424,7 +425,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     po.min_range_m = opt.min_range_m;
     po.max_range_m = opt.max_range_m;
     po.voxel_m = opt.map_voxel_m;
-    const std::vector<sensors::LidarPoint> base = frontend::preprocess(in_window, po);
+    const std::vector<sensors::LidarPoint>& base = preprocessor.run(in_window, po);
     diag.lidar_points = int(base.size());
     const Matrix3d R_b = traj->rot.rotation(t_b);
     const Vector3d p_b = traj->pos.position(t_b);
@@ -448,9 +449,15 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
     diag.normals = int(deg.num_normals);
     ms_rw_normals = ms_since(t_n);
-    const auto sel = frontend::capPoints(frontend::voxelDownsample(base, opt.residual_voxel_m),
-                                         std::size_t(opt.max_plane_residuals));
-    for (const auto& pt : sel) plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    // One point per residual voxel, then capPoints' uniform stride.
+    const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
+    const std::size_t n_sel = sel.size();
+    const std::size_t n_res = std::min(n_sel, std::size_t(opt.max_plane_residuals));
+    plane_pts.reserve(n_res);
+    for (std::size_t i = 0; i < n_res; ++i) {
+      const auto& pt = base[sel[n_res == n_sel ? i : i * n_sel / n_res]];
+      plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    }
     // Time order: the residuals of one spline segment become consecutive, which the solver's
     // assembly sums as one run.
     std::stable_sort(plane_pts.begin(), plane_pts.end(),
@@ -488,22 +495,58 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   std::unique_ptr<solver::Problem> last;
   int matches = 0;
+  // Re-association after a round moves only the points whose world position moved more
+  // than reassociation_move_m since they were last associated: the others keep their plane.
+  // A round whose matches all stay the same would solve the previous round's problem
+  // again, so the loop ends there.
+  std::vector<std::optional<frontend::PlaneMatch>> assoc;
+  std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
+  std::vector<std::size_t> good, good_prev;
+  std::vector<Eigen::Vector3d> x_W, x_moved;
+  std::vector<std::size_t> moved;
+  const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
   for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
-    auto P = std::make_unique<solver::Problem>();
-    add_base(*P, &dscale);
-    matches = 0;
+    bool changed = round == 0;
     if (lidar_possible) {
       const PoseTable poses(*traj, t_a, t_b);
-      std::vector<Eigen::Vector3d> x_W(plane_pts.size());
+      x_W.resize(plane_pts.size());
       for (std::size_t i = 0; i < plane_pts.size(); ++i)
         x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
-      const auto assoc = map.associate(x_W);
-      std::vector<std::size_t> good;
+      if (round == 0) {
+        assoc = map.associate(x_W, opt.num_threads);
+        x_assoc = x_W;
+      } else {
+        moved.clear();
+        x_moved.clear();
+        for (std::size_t i = 0; i < x_W.size(); ++i)
+          if ((x_W[i] - x_assoc[i]).squaredNorm() > move2) {
+            moved.push_back(i);
+            x_moved.push_back(x_W[i]);
+          }
+        const auto re = map.associate(x_moved, opt.num_threads);
+        for (std::size_t k = 0; k < moved.size(); ++k) {
+          auto& old = assoc[moved[k]];
+          const bool same = old.has_value() == re[k].has_value() &&
+                            (!old || (old->n_W == re[k]->n_W && old->q_W == re[k]->q_W));
+          if (!same) changed = true;
+          old = re[k];
+          x_assoc[moved[k]] = x_W[moved[k]];
+        }
+      }
+      good.clear();
       for (std::size_t i = 0; i < assoc.size(); ++i) {
         if (!assoc[i]) continue;
         const double r = assoc[i]->n_W.dot(x_W[i] - assoc[i]->q_W);
         if (std::abs(r) <= 0.5) good.push_back(i);
       }
+      if (good != good_prev) changed = true;
+      good_prev = good;
+    }
+    if (!changed) break;  // the previous round's problem, already solved
+    auto P = std::make_unique<solver::Problem>();
+    add_base(*P, &dscale);
+    matches = 0;
+    if (lidar_possible) {
       matches = int(good.size());
       if (matches >= opt.min_plane_matches) {
         for (std::size_t i : good) {
@@ -529,6 +572,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       diag.message = std::string("joint solve: ") + r.message;
     }
     last = std::move(P);
+    ++diag.association_rounds;
     if (matches == 0) break;  // nothing to re-associate
     if (r.converged() && r.iterations <= 1) break;
   }

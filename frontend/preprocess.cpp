@@ -20,93 +20,126 @@ bool PreprocessOptions::isValid(std::string* why) const {
   return true;
 }
 
-std::vector<sensors::LidarPoint> cropRange(const std::vector<sensors::LidarPoint>& points,
-                                           double min_range_m, double max_range_m) {
-  std::vector<sensors::LidarPoint> out;
-  out.reserve(points.size());
+namespace {
+
+void cropInto(const std::vector<sensors::LidarPoint>& points, double min_range_m, double max_range_m,
+              std::vector<sensors::LidarPoint>* out) {
+  out->clear();
+  out->reserve(points.size());
   const double lo2 = min_range_m * min_range_m, hi2 = max_range_m * max_range_m;
   for (const auto& pt : points) {
     if (!pt.p_L.allFinite()) continue;
     const double r2 = pt.p_L.cast<double>().squaredNorm();
-    if (r2 >= lo2 && r2 <= hi2) out.push_back(pt);
+    if (r2 >= lo2 && r2 <= hi2) out->push_back(pt);
   }
+}
+
+inline const Eigen::Vector3f& position(const Eigen::Vector3f& p) { return p; }
+inline const Eigen::Vector3d& position(const Eigen::Vector3d& p) { return p; }
+inline const Eigen::Vector3f& position(const sensors::LidarPoint& p) { return p.p_L; }
+
+}  // namespace
+
+std::vector<sensors::LidarPoint> cropRange(const std::vector<sensors::LidarPoint>& points,
+                                           double min_range_m, double max_range_m) {
+  std::vector<sensors::LidarPoint> out;
+  cropInto(points, min_range_m, max_range_m, &out);
   return out;
 }
 
-namespace {
-
-template <typename Vec>
-std::vector<std::size_t> voxelSelectImpl(const std::vector<Vec>& points, double voxel_m) {
-  std::vector<std::size_t> out;
-  if (!(voxel_m > 0.0)) {
-    out.reserve(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i)
-      if (points[i].allFinite()) out.push_back(i);
-    return out;
-  }
-  // Pass 1: centroid per voxel. Pass 2: the point nearest to it (first on ties). The voxels
-  // live in a flat open-addressing index sized once: no allocation per voxel.
+struct VoxelSelector::Impl {
   struct Acc {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     std::size_t n = 0;
     std::size_t best = 0;
     double best_d2 = std::numeric_limits<double>::infinity();
   };
-  constexpr std::uint32_t kNone = detail::FlatKeyIndex::kNone;
-  const double inv = 1.0 / voxel_m;
   detail::FlatKeyIndex index;
-  index.reset(points.size());
   std::vector<Acc> acc;
-  std::vector<std::uint32_t> voxel(points.size(), kNone);
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    if (!points[i].allFinite()) continue;
-    const Eigen::Vector3d p = points[i].template cast<double>();
-    const std::uint64_t k = detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)),
-                                              static_cast<std::int64_t>(std::floor(p.y() * inv)),
-                                              static_cast<std::int64_t>(std::floor(p.z() * inv)));
-    std::uint32_t v = index.find(k);
-    if (v == kNone) {
-      v = static_cast<std::uint32_t>(acc.size());
-      index.insert(k, v);
-      acc.emplace_back();
-    }
-    acc[v].sum += p;
-    ++acc[v].n;
-    voxel[i] = v;
-  }
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    if (voxel[i] == kNone) continue;
-    Acc& a = acc[voxel[i]];
-    const double d2 = (points[i].template cast<double>() - a.sum / double(a.n)).squaredNorm();
-    if (d2 < a.best_d2) {
-      a.best_d2 = d2;
-      a.best = i;
-    }
-  }
-  // Ascending indices without a sort: mark, then scan.
-  std::vector<char> chosen(points.size(), 0);
-  for (const Acc& a : acc) chosen[a.best] = 1;
-  out.reserve(acc.size());
-  for (std::size_t i = 0; i < points.size(); ++i)
-    if (chosen[i]) out.push_back(i);
-  return out;
-}
+  std::vector<std::uint32_t> voxel;
+  std::vector<char> chosen;
+  std::vector<std::size_t> out;
 
-}  // namespace
+  template <typename Point>
+  const std::vector<std::size_t>& run(const std::vector<Point>& points, double voxel_m) {
+    out.clear();
+    if (!(voxel_m > 0.0)) {
+      out.reserve(points.size());
+      for (std::size_t i = 0; i < points.size(); ++i)
+        if (position(points[i]).allFinite()) out.push_back(i);
+      return out;
+    }
+    // Pass 1: centroid per voxel. Pass 2: the point nearest to it (first on ties). The
+    // voxels live in a flat open-addressing index sized once per call.
+    constexpr std::uint32_t kNone = detail::FlatKeyIndex::kNone;
+    const double inv = 1.0 / voxel_m;
+    index.reset(points.size());
+    acc.clear();
+    voxel.assign(points.size(), kNone);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const auto& q = position(points[i]);
+      if (!q.allFinite()) continue;
+      const Eigen::Vector3d p = q.template cast<double>();
+      const std::uint64_t k = detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)),
+                                                static_cast<std::int64_t>(std::floor(p.y() * inv)),
+                                                static_cast<std::int64_t>(std::floor(p.z() * inv)));
+      std::uint32_t v = index.find(k);
+      if (v == kNone) {
+        v = static_cast<std::uint32_t>(acc.size());
+        index.insert(k, v);
+        acc.emplace_back();
+      }
+      acc[v].sum += p;
+      ++acc[v].n;
+      voxel[i] = v;
+    }
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      if (voxel[i] == kNone) continue;
+      Acc& a = acc[voxel[i]];
+      const double d2 = (position(points[i]).template cast<double>() - a.sum / double(a.n)).squaredNorm();
+      if (d2 < a.best_d2) {
+        a.best_d2 = d2;
+        a.best = i;
+      }
+    }
+    // Ascending indices without a sort: mark, then scan.
+    chosen.assign(points.size(), 0);
+    for (const Acc& a : acc) chosen[a.best] = 1;
+    out.reserve(acc.size());
+    for (std::size_t i = 0; i < points.size(); ++i)
+      if (chosen[i]) out.push_back(i);
+    return out;
+  }
+};
+
+VoxelSelector::VoxelSelector() : impl_(std::make_unique<Impl>()) {}
+VoxelSelector::~VoxelSelector() = default;
+VoxelSelector::VoxelSelector(VoxelSelector&&) noexcept = default;
+VoxelSelector& VoxelSelector::operator=(VoxelSelector&&) noexcept = default;
+
+const std::vector<std::size_t>& VoxelSelector::select(const std::vector<Eigen::Vector3f>& points, double voxel_m) {
+  return impl_->run(points, voxel_m);
+}
+const std::vector<std::size_t>& VoxelSelector::select(const std::vector<Eigen::Vector3d>& points, double voxel_m) {
+  return impl_->run(points, voxel_m);
+}
+const std::vector<std::size_t>& VoxelSelector::select(const std::vector<sensors::LidarPoint>& points,
+                                                      double voxel_m) {
+  return impl_->run(points, voxel_m);
+}
 
 std::vector<std::size_t> voxelSelect(const std::vector<Eigen::Vector3f>& points, double voxel_m) {
-  return voxelSelectImpl(points, voxel_m);
+  return VoxelSelector().select(points, voxel_m);
 }
 std::vector<std::size_t> voxelSelect(const std::vector<Eigen::Vector3d>& points, double voxel_m) {
-  return voxelSelectImpl(points, voxel_m);
+  return VoxelSelector().select(points, voxel_m);
 }
 
 std::vector<sensors::LidarPoint> voxelDownsample(const std::vector<sensors::LidarPoint>& points,
                                                  double voxel_m) {
-  std::vector<Eigen::Vector3f> p(points.size());
-  for (std::size_t i = 0; i < points.size(); ++i) p[i] = points[i].p_L;
+  VoxelSelector sel;
+  const auto& idx = sel.select(points, voxel_m);
   std::vector<sensors::LidarPoint> out;
-  const auto idx = voxelSelect(p, voxel_m);
   out.reserve(idx.size());
   for (std::size_t i : idx) out.push_back(points[i]);
   return out;
@@ -133,9 +166,20 @@ std::vector<sensors::LidarPoint> capPoints(const std::vector<sensors::LidarPoint
 
 std::vector<sensors::LidarPoint> preprocess(const std::vector<sensors::LidarPoint>& points,
                                             const PreprocessOptions& options) {
-  return capPoints(voxelDownsample(cropRange(points, options.min_range_m, options.max_range_m),
-                                   options.voxel_m),
-                   options.max_points);
+  return ScanPreprocessor().run(points, options);
+}
+
+const std::vector<sensors::LidarPoint>& ScanPreprocessor::run(const std::vector<sensors::LidarPoint>& points,
+                                                              const PreprocessOptions& options) {
+  cropInto(points, options.min_range_m, options.max_range_m, &cropped_);
+  const auto& idx = voxel_.select(cropped_, options.voxel_m);
+  // capPoints' uniform stride over the selection.
+  const std::size_t n = idx.size();
+  const std::size_t m = options.max_points == 0 || n <= options.max_points ? n : options.max_points;
+  out_.clear();
+  out_.reserve(m);
+  for (std::size_t i = 0; i < m; ++i) out_.push_back(cropped_[idx[m == n ? i : i * n / m]]);
+  return out_;
 }
 
 }  // namespace trail::frontend

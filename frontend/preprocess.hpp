@@ -4,6 +4,7 @@
 // an average), so each keeps its own timestamp for the estimator's deskew.
 #include <Eigen/Core>
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -42,5 +43,39 @@ std::vector<sensors::LidarPoint> capPoints(const std::vector<sensors::LidarPoint
 /// cropRange -> voxelDownsample -> capPoints.
 std::vector<sensors::LidarPoint> preprocess(const std::vector<sensors::LidarPoint>& points,
                                             const PreprocessOptions& options);
+
+/// voxelSelect with its scratch (hash index, per-voxel sums, marks) and its result kept
+/// between calls: a stream of similar scans stops allocating once the buffers have grown.
+/// Fresh pages are what a 20k-point scan pays most for otherwise. Same answers as
+/// voxelSelect. Not thread-safe; one object per thread.
+class VoxelSelector {
+ public:
+  VoxelSelector();
+  ~VoxelSelector();
+  VoxelSelector(VoxelSelector&&) noexcept;
+  VoxelSelector& operator=(VoxelSelector&&) noexcept;
+
+  /// The indices stay valid until the next call on this object.
+  const std::vector<std::size_t>& select(const std::vector<Eigen::Vector3f>& points, double voxel_m);
+  const std::vector<std::size_t>& select(const std::vector<Eigen::Vector3d>& points, double voxel_m);
+  const std::vector<std::size_t>& select(const std::vector<sensors::LidarPoint>& points, double voxel_m);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// preprocess() with reused buffers (see VoxelSelector); identical output. The estimator
+/// keeps one per instance. Not thread-safe.
+class ScanPreprocessor {
+ public:
+  /// The returned points stay valid until the next call on this object.
+  const std::vector<sensors::LidarPoint>& run(const std::vector<sensors::LidarPoint>& points,
+                                              const PreprocessOptions& options);
+
+ private:
+  std::vector<sensors::LidarPoint> cropped_, out_;
+  VoxelSelector voxel_;
+};
 
 }  // namespace trail::frontend

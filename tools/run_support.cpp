@@ -57,7 +57,7 @@ bool load_options_node(const std::string& path, const YAML::Node& root, estimato
   TRAIL_D(normal_voxel_m) TRAIL_I(max_normal_samples) TRAIL_I(max_normal_support)
   TRAIL_D(residual_voxel_m) TRAIL_I(max_plane_residuals)
   TRAIL_I(min_plane_matches) TRAIL_D(map_voxel_m) TRAIL_D(map_radius_m) TRAIL_I(ri_max_iterations)
-  TRAIL_I(association_rounds) TRAIL_I(lm_iterations_per_round) TRAIL_D(relative_cost_tolerance)
+  TRAIL_I(association_rounds) TRAIL_D(reassociation_move_m) TRAIL_I(lm_iterations_per_round) TRAIL_D(relative_cost_tolerance)
   TRAIL_D(step_tolerance) TRAIL_I(num_threads) TRAIL_D(still_duration_s)
   TRAIL_D(still_max_gyro_rads) TRAIL_D(still_max_acc_std_mps2)
 #undef TRAIL_D

@@ -82,3 +82,24 @@ TEST_CASE("determinism: 1 and 2 solver threads give the same trajectory",
   const auto parallel = run_modes(short_spec(), {Mode::kFull}, with_threads(2));
   check_identical(serial.runs[0].run, parallel.runs[0].run);
 }
+
+// A later association round re-associates only points that moved more than
+// reassociation_move_m; when no match changes, the round would solve the same problem again
+// and is skipped. With the threshold out of reach, two rounds must equal one round exactly.
+TEST_CASE("association: a round with unchanged matches is skipped", "[odometry][determinism]") {
+  estimator::Options one;
+  one.association_rounds = 1;
+  estimator::Options two;
+  two.association_rounds = 2;
+  two.reassociation_move_m = 1e9;
+  const auto a = run_modes(short_spec(), {Mode::kFull}, one);
+  const auto b = run_modes(short_spec(), {Mode::kFull}, two);
+  check_identical(a.runs[0].run, b.runs[0].run);
+  int lidar_windows = 0;
+  for (const auto& r : b.runs[0].run.results) {
+    if (!r.has_pose) continue;
+    CHECK(r.diag.association_rounds <= 1);
+    lidar_windows += r.diag.plane_matches > 0;
+  }
+  CHECK(lidar_windows >= 40);
+}

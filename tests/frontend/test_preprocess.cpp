@@ -88,3 +88,31 @@ TEST_CASE("capPoints and preprocess bound the point count deterministically", "[
   CHECK_FALSE(bad.isValid(&why));
   CHECK_FALSE(why.empty());
 }
+
+TEST_CASE("ScanPreprocessor and VoxelSelector reused across scans match fresh calls", "[frontend][preprocess]") {
+  std::mt19937_64 rng(11);
+  PreprocessOptions o;
+  o.min_range_m = 1.0;
+  o.max_range_m = 9.0;
+  o.voxel_m = 0.4;
+  o.max_points = 500;
+  ScanPreprocessor pre;
+  VoxelSelector sel;
+  // Sizes that grow, shrink and grow again: stale scratch from a larger scan must not leak.
+  for (int n : {3000, 200, 5000, 0, 1200}) {
+    auto scan = randomScan(n, rng);
+    if (n > 10) scan[5].p_L.x() = std::numeric_limits<float>::quiet_NaN();
+    const auto expected = capPoints(voxelDownsample(cropRange(scan, o.min_range_m, o.max_range_m), o.voxel_m),
+                                    o.max_points);
+    const auto& got = pre.run(scan, o);
+    REQUIRE(got.size() == expected.size());
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      CHECK(got[i].t == expected[i].t);
+      CHECK(got[i].p_L == expected[i].p_L);
+    }
+    std::vector<Eigen::Vector3f> p(scan.size());
+    for (std::size_t i = 0; i < scan.size(); ++i) p[i] = scan[i].p_L;
+    CHECK(sel.select(p, 0.7) == voxelSelect(p, 0.7));
+    CHECK(sel.select(scan, 0.3) == voxelSelect(p, 0.3));
+  }
+}
