@@ -37,6 +37,8 @@ solver::SolverResult Estimator::Impl::solve(solver::Problem& P, int iterations,
                                             std::int64_t scan_id, const std::string& stage) {
   solver::SolverOptions so = solver_options(opt, iterations);
   so.log_iterations = profile;
+  // The joint solve's final evaluation serves the marginalisation (no second evaluation).
+  so.final_jacobians = stage != "ri_init";
   // Only the window's control points move: keep their relative-rotation cache current.
   const std::size_t cache_lo = std::size_t(std::max(0, traj->rot.segment(traj_window_t_a).s - 4));
   so.state_changed = [this, cache_lo] { traj->rot.update_cache(cache_lo, traj->size()); };
@@ -624,7 +626,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       if (!keep) remove.push_back(solver::BlockId(id));
     }
     solver::MarginalizationResult mr;
-    prior = solver::marginalize(*last, remove, {}, &mr);
+    prior = solver::marginalize(*last, remove, {}, &mr, solver.final_linearization());
     prior_tags.clear();
     double pos_trace = 0.0;
     for (std::size_t i = 0; i < prior.blocks().size(); ++i) {

@@ -73,7 +73,8 @@ int PriorFactor::index_of(const void* data) const {
 }
 
 PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remove,
-                        const MarginalizationOptions& options, MarginalizationResult* result) {
+                        const MarginalizationOptions& options, MarginalizationResult* result,
+                        const Linearization* at_current_state) {
   const auto t0 = std::chrono::steady_clock::now();
   MarginalizationResult local;
   MarginalizationResult& res = result ? *result : local;
@@ -160,23 +161,39 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
     run.WJ.clear();
     run.r.clear();
   };
+  const Linearization* lin =
+      at_current_state && at_current_state->problem == &problem ? at_current_state : nullptr;
   for (int i : used) {
     const auto& blocks = problem.residual_blocks(i);
     const int dim = problem.residual_dim(i);
     const int cols = 3 * static_cast<int>(blocks.size());
-    r.assign(dim, 0.0);
-    J.assign(static_cast<std::size_t>(dim) * cols, 0.0);
-    if (!problem.residual(i).evaluate(r.data(), J.data())) {
-      ++res.num_failed;
-      continue;
+    double W = 0.0;
+    if (lin) {
+      if (!lin->ok[i]) {
+        ++res.num_failed;
+        continue;
+      }
+      const double* ri = lin->r + lin->r_offset[i];
+      const double* Ji = lin->J + lin->J_offset[i];
+      r.assign(ri, ri + dim);
+      J.assign(Ji, Ji + static_cast<std::size_t>(dim) * cols);
+      W = lin->w[i];
+    } else {
+      r.assign(dim, 0.0);
+      J.assign(static_cast<std::size_t>(dim) * cols, 0.0);
+      if (!problem.residual(i).evaluate(r.data(), J.data())) {
+        ++res.num_failed;
+        continue;
+      }
+      const Eigen::Map<const Eigen::VectorXd> rv(r.data(), dim);
+      if (!std::isfinite(rv.squaredNorm())) {
+        ++res.num_failed;
+        continue;
+      }
+      double cost;
+      apply_weight(problem.weight(i), rv.squaredNorm(), &cost, &W);
     }
     const Eigen::Map<const Eigen::VectorXd> rv(r.data(), dim);
-    if (!std::isfinite(rv.squaredNorm())) {
-      ++res.num_failed;
-      continue;
-    }
-    double cost, W;
-    apply_weight(problem.weight(i), rv.squaredNorm(), &cost, &W);
     ++res.num_residuals_used;
     if (dim == 1) {  // join the run of one-dimensional residuals on this block list
       if (run.blocks == nullptr || *run.blocks != blocks) {

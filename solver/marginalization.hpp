@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "solver/problem.hpp"
+#include "solver/solver.hpp"
 
 namespace trail::solver {
 
@@ -80,8 +81,12 @@ struct MarginalizationResult {
 /// Marginalises `remove` (free blocks of problem; fixed ones are ignored) out of the problem's
 /// residuals at the current values. Kept blocks: every free, non-removed block touched by a
 /// used residual, in BlockId order. Never throws; on failure returns an empty prior.
+/// at_current_state: the solver's evaluation of this problem at the current values
+/// (Solver::final_linearization()); used instead of evaluating again when its problem is
+/// `problem`. Same prior bit for bit.
 PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remove,
                         const MarginalizationOptions& options = {},
-                        MarginalizationResult* result = nullptr);
+                        MarginalizationResult* result = nullptr,
+                        const Linearization* at_current_state = nullptr);
 
 }  // namespace trail::solver

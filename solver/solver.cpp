@@ -201,6 +201,7 @@ struct Solver::Impl {
   Program program;
   Evaluation eval, trial;
   std::vector<std::vector<double>> chunk_buf;
+  Linearization final_lin;  // problem == nullptr: none held
 
   template <class F>
   void parallel(int threads, int n, F&& f) {
@@ -421,6 +422,7 @@ bool Solver::linearize(const Problem& problem, NormalEquations* out, std::string
     if (message) *message = why;
     return false;
   }
+  impl_->final_lin = Linearization{};
   build_program(problem, &impl_->program);
   impl_->evaluate(problem, true, options_.num_threads, &impl_->eval);
   impl_->assemble(problem, impl_->eval, options_.num_threads, &out->H, &out->g);
@@ -428,6 +430,10 @@ bool Solver::linearize(const Problem& problem, NormalEquations* out, std::string
   out->num_failed = impl_->eval.num_failed;
   out->free_blocks = impl_->program.free_blocks;
   return true;
+}
+
+const Linearization* Solver::final_linearization() const {
+  return impl_->final_lin.problem ? &impl_->final_lin : nullptr;
 }
 
 SolverResult Solver::solve(Problem& problem) {
@@ -441,6 +447,7 @@ SolverResult Solver::solve(Problem& problem) {
     return res;
   }
   Impl& I = *impl_;
+  I.final_lin = Linearization{};
   const int threads = o.num_threads;
   const bool lm = o.algorithm == Algorithm::LevenbergMarquardt;
 
@@ -568,7 +575,7 @@ SolverResult Solver::solve(Problem& problem) {
     // The last permitted iteration needs no Jacobians at the trial point.
     const bool last_iteration = iter + 1 == o.max_iterations;
     t = Clock::now();
-    I.evaluate(problem, !last_iteration, threads, &I.trial);
+    I.evaluate(problem, !last_iteration || o.final_jacobians, threads, &I.trial);
     log.evaluate_ms = ms_since(t);
     res.evaluate_ms += log.evaluate_ms;
     const double new_cost = I.trial.total_cost;
@@ -626,6 +633,17 @@ SolverResult Solver::solve(Problem& problem) {
   }
   res.final_cost = I.eval.total_cost;
   res.num_failed_residuals = I.eval.num_failed;
+  // I.eval is always the evaluation at the current state (a rejected step is undone); with
+  // final_jacobians every evaluation of the loop carried Jacobians.
+  if (o.final_jacobians) {
+    I.final_lin.problem = &problem;
+    I.final_lin.r = I.eval.r.data();
+    I.final_lin.J = I.eval.J.data();
+    I.final_lin.w = I.eval.w.data();
+    I.final_lin.ok = I.eval.ok.data();
+    I.final_lin.r_offset = P.r_offset.data();
+    I.final_lin.J_offset = P.J_offset.data();
+  }
   res.symbolic_reused = res.linear_solver_used == LinearSolverType::Cholmod &&
                         ls->num_symbolic_analyses() == analyses_before;
   res.total_ms = ms_since(t_start);

@@ -36,6 +36,10 @@ struct SolverOptions {
   LinearSolverType linear_solver = LinearSolverType::Auto;
   int dense_max_dim = 128;               ///< Auto: dense LDLT up to this many dof (measured crossover, bench/README.md)
   bool log_iterations = false;           ///< fill SolverResult::iterations_log
+  /// Evaluate Jacobians at the last permitted trial point too, so that after solve()
+  /// final_linearization() describes the final state (marginalize() then needs no evaluation
+  /// of its own). Costs the Jacobians of one evaluation; changes no result.
+  bool final_jacobians = false;
   /// Called whenever the solver has written the user's memory (a step applied or undone),
   /// before the next evaluation: the place to refresh caches derived from the state, e.g.
   /// spline::So3Spline::update_cache. Runs on the calling thread. Optional.
@@ -92,6 +96,20 @@ struct SolverResult {
   bool usable() const { return converged() || termination == Termination::MaxIterations; }
 };
 
+/// Residuals and Jacobians of every residual of one problem at one state, as the solver
+/// evaluated them: residual i has dim_i values at r + r_offset[i], its row-major
+/// dim_i x (3 * blocks) Jacobian at J + J_offset[i], its robust weight w[i] and ok[i]
+/// (false: evaluate() failed or was not finite). Views into the solver's buffers.
+struct Linearization {
+  const Problem* problem = nullptr;
+  const double* r = nullptr;
+  const double* J = nullptr;
+  const double* w = nullptr;
+  const char* ok = nullptr;
+  const int* r_offset = nullptr;
+  const int* J_offset = nullptr;
+};
+
 /// The assembled normal equations at the current state: H dx = -g with g = J^T W r.
 struct NormalEquations {
   BlockSparseSymmetric H;
@@ -117,6 +135,11 @@ class Solver {
   /// Evaluates and assembles the normal equations once (no step), with options().num_threads.
   /// Exposed for tests, benchmarks and diagnostics.
   bool linearize(const Problem& problem, NormalEquations* out, std::string* message = nullptr);
+
+  /// After a solve() with options().final_jacobians: the evaluation at the final state of
+  /// that problem. Valid until the next solve()/linearize() or until the problem or its
+  /// parameter values change; nullptr when no such evaluation is held.
+  const Linearization* final_linearization() const;
 
  private:
   struct Impl;

@@ -237,3 +237,64 @@ TEST_CASE("Prior residual: r(x0) = r0, J^T J = H*, rotation difference is boxmin
   (void)rng;
   (void)N;
 }
+
+TEST_CASE("Marginalisation from the solver's final linearization equals its own evaluation",
+          "[solver][marginalization]") {
+  Eigen::Matrix3d Ra = trail::so3::Exp(Eigen::Vector3d(0.3, -0.2, 0.1));
+  Eigen::Matrix3d Rb = trail::so3::Exp(Eigen::Vector3d(-0.1, 0.4, 0.2));
+  Eigen::Vector3d v(1, 2, 3);
+  Problem P;
+  const BlockId a = P.add_rotation_block(&Ra), b = P.add_rotation_block(&Rb), c = P.add_vector_block(&v);
+  P.add_residual(3, {a, b}, [&](double* r, double* J) {
+    const Eigen::Vector3d d = trail::so3::Log(Ra.transpose() * Rb);
+    Eigen::Map<Eigen::Vector3d>{r} = d - Eigen::Vector3d(0.1, 0.1, 0.1);
+    if (J) {
+      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
+      Jm.leftCols<3>() = -trail::so3::JlInv(d);
+      Jm.rightCols<3>() = trail::so3::JrInv(d);
+    }
+    return true;
+  });
+  // A run of one-dimensional residuals under a robust loss, like the LiDAR points.
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Vector3d n = Eigen::Vector3d(std::cos(k), std::sin(0.7 * k), 0.5).normalized();
+    P.add_residual(1, {a, c}, [&, n, k](double* r, double* J) {
+      const Eigen::Vector3d y = Ra.transpose() * v;
+      r[0] = n.dot(y) - 0.1 * k;
+      if (J) {
+        Eigen::Map<Eigen::Matrix<double, 1, 6, Eigen::RowMajor>> Jm(J);
+        Jm.leftCols<3>() = n.transpose() * trail::so3::hat(y);
+        Jm.rightCols<3>() = n.transpose() * Ra.transpose();
+      }
+      return true;
+    }, ResidualWeight(4.0, 1.0, Loss::cauchy(0.5)));
+  }
+  SolverOptions so;
+  so.max_iterations = 2;  // the last trial point would otherwise be evaluated without Jacobians
+  Solver plain(so);
+  REQUIRE(plain.solve(P).usable());
+  CHECK(plain.final_linearization() == nullptr);
+  so.final_jacobians = true;
+  Solver s(so);
+  REQUIRE(s.solve(P).usable());
+  const Linearization* lin = s.final_linearization();
+  REQUIRE(lin != nullptr);
+  CHECK(lin->problem == &P);
+  MarginalizationResult m1, m2;
+  const PriorFactor own = marginalize(P, {a}, {}, &m1);
+  const PriorFactor reused = marginalize(P, {a}, {}, &m2, lin);
+  REQUIRE(m1.ok);
+  REQUIRE(m2.ok);
+  CHECK(m1.num_residuals_used == m2.num_residuals_used);
+  REQUIRE(own.jacobian().rows() == reused.jacobian().rows());
+  CHECK(own.jacobian() == reused.jacobian());
+  CHECK(own.r0() == reused.r0());
+  // A linearization of another problem is ignored, not misread.
+  Problem other;
+  other.add_vector_block(&v);
+  CHECK(marginalize(P, {a}, {}, nullptr, lin).r0() == own.r0());
+  std::string why;
+  NormalEquations ne;
+  REQUIRE(s.linearize(other, &ne, &why));
+  CHECK(s.final_linearization() == nullptr);
+}
