@@ -85,7 +85,6 @@ struct Estimator::Impl {
   // on every call); contents are meaningless outside run_window.
   frontend::ScanPreprocessor preprocessor;
   frontend::VoxelSelector residual_selector;
-  std::vector<sensors::LidarPoint> scratch_in_window;
   std::mt19937_64 rng{0x7a11u};
   /// Doppler sign check (DESIGN.md 8 / issue: radar alone cannot tell the sign): its own
   /// random stream, so that the check never changes the filter's RANSAC draws.

@@ -413,21 +413,15 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<PlanePoint> map_pts;     // map update set
   frontend::Degeneracy deg;
   if (scan) {
-    std::vector<sensors::LidarPoint>& in_window = scratch_in_window;
-    in_window.clear();
-    in_window.reserve(scan->points.size());
-    for (const auto& pt : scan->points) {
-      if (!in_span(pt.t, t_a, t_b) || !pt.p_L.allFinite()) {
-        ++diag.lidar_dropped_overlap;
-        continue;
-      }
-      in_window.push_back(pt);
-    }
     frontend::PreprocessOptions po;
     po.min_range_m = opt.min_range_m;
     po.max_range_m = opt.max_range_m;
     po.voxel_m = opt.map_voxel_m;
-    const std::vector<sensors::LidarPoint>& base = preprocessor.run(in_window, po);
+    po.t_min = t_a;  // the window's half-open span
+    po.t_max = t_b;
+    const std::vector<sensors::LidarPoint>& base = preprocessor.run(scan->points, po);
+    diag.lidar_dropped_overlap +=
+        int(preprocessor.stats().outside_time + preprocessor.stats().non_finite);
     diag.lidar_points = int(base.size());
     const Matrix3d R_b = traj->rot.rotation(t_b);
     const Vector3d p_b = traj->pos.position(t_b);

@@ -17,6 +17,7 @@ bool PreprocessOptions::isValid(std::string* why) const {
   if (!(min_range_m >= 0.0)) return fail("min_range_m must be >= 0");
   if (!(max_range_m > min_range_m)) return fail("max_range_m must exceed min_range_m");
   if (!std::isfinite(voxel_m)) return fail("voxel_m must be finite");
+  if (!(t_max > t_min)) return fail("t_max must exceed t_min");
   return true;
 }
 
@@ -73,8 +74,10 @@ struct VoxelSelector::Impl {
     // voxels live in a flat open-addressing index sized once per call.
     constexpr std::uint32_t kNone = detail::FlatKeyIndex::kNone;
     const double inv = 1.0 / voxel_m;
-    index.reset(points.size());
+    index.reset(points.size() / 2);  // grows (once) when the points fill more voxels
     acc.clear();
+    std::uint64_t last_key = detail::FlatKeyIndex::kEmpty;
+    std::uint32_t last_v = kNone;
     voxel.assign(points.size(), kNone);
     for (std::size_t i = 0; i < points.size(); ++i) {
       const auto& q = position(points[i]);
@@ -83,12 +86,15 @@ struct VoxelSelector::Impl {
       const std::uint64_t k = detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)),
                                                 static_cast<std::int64_t>(std::floor(p.y() * inv)),
                                                 static_cast<std::int64_t>(std::floor(p.z() * inv)));
-      std::uint32_t v = index.find(k);
+      // Scan order is spatially coherent: consecutive points often share a voxel.
+      std::uint32_t v = k == last_key ? last_v : index.find(k);
       if (v == kNone) {
         v = static_cast<std::uint32_t>(acc.size());
         index.insert(k, v);
         acc.emplace_back();
       }
+      last_key = k;
+      last_v = v;
       acc[v].sum += p;
       ++acc[v].n;
       voxel[i] = v;
@@ -171,7 +177,24 @@ std::vector<sensors::LidarPoint> preprocess(const std::vector<sensors::LidarPoin
 
 const std::vector<sensors::LidarPoint>& ScanPreprocessor::run(const std::vector<sensors::LidarPoint>& points,
                                                               const PreprocessOptions& options) {
-  cropInto(points, options.min_range_m, options.max_range_m, &cropped_);
+  stats_ = {};
+  cropped_.clear();
+  cropped_.reserve(points.size());
+  const double lo2 = options.min_range_m * options.min_range_m;
+  const double hi2 = options.max_range_m * options.max_range_m;
+  for (const auto& pt : points) {
+    if (!(pt.t >= options.t_min && pt.t < options.t_max)) {
+      ++stats_.outside_time;
+    } else if (!pt.p_L.allFinite()) {
+      ++stats_.non_finite;
+    } else {
+      const double r2 = pt.p_L.cast<double>().squaredNorm();
+      if (r2 >= lo2 && r2 <= hi2)
+        cropped_.push_back(pt);
+      else
+        ++stats_.outside_range;
+    }
+  }
   const auto& idx = voxel_.select(cropped_, options.voxel_m);
   // capPoints' uniform stride over the selection.
   const std::size_t n = idx.size();

@@ -4,6 +4,7 @@
 // an average), so each keeps its own timestamp for the estimator's deskew.
 #include <Eigen/Core>
 #include <cstddef>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -17,6 +18,9 @@ struct PreprocessOptions {
   double max_range_m = 100.0;  ///< [m] drop points farther than this
   double voxel_m = 0.2;        ///< [m] voxel edge of the downsampling grid; <= 0 disables
   std::size_t max_points = 0;  ///< cap after downsampling (uniform stride); 0 = no cap
+  /// [s] ScanPreprocessor only: keep points with t_min <= t < t_max (one window of a scan).
+  double t_min = -std::numeric_limits<double>::infinity();
+  double t_max = std::numeric_limits<double>::infinity();
 
   bool isValid(std::string* why = nullptr) const;
 };
@@ -65,17 +69,27 @@ class VoxelSelector {
   std::unique_ptr<Impl> impl_;
 };
 
-/// preprocess() with reused buffers (see VoxelSelector); identical output. The estimator
-/// keeps one per instance. Not thread-safe.
+/// What ScanPreprocessor::run dropped before the voxel grid.
+struct PreprocessStats {
+  std::size_t outside_time = 0;   ///< t outside [t_min, t_max)
+  std::size_t non_finite = 0;     ///< NaN / inf coordinates
+  std::size_t outside_range = 0;  ///< |p_L| outside [min_range_m, max_range_m]
+};
+
+/// preprocess() with the time span of the options applied in the same pass and with
+/// reused buffers (see VoxelSelector); for the full time span the output is identical to
+/// preprocess(). The estimator keeps one per instance. Not thread-safe.
 class ScanPreprocessor {
  public:
   /// The returned points stay valid until the next call on this object.
   const std::vector<sensors::LidarPoint>& run(const std::vector<sensors::LidarPoint>& points,
                                               const PreprocessOptions& options);
+  const PreprocessStats& stats() const { return stats_; }  ///< of the last run
 
  private:
   std::vector<sensors::LidarPoint> cropped_, out_;
   VoxelSelector voxel_;
+  PreprocessStats stats_;
 };
 
 }  // namespace trail::frontend

@@ -116,3 +116,28 @@ TEST_CASE("ScanPreprocessor and VoxelSelector reused across scans match fresh ca
     CHECK(sel.select(scan, 0.3) == voxelSelect(p, 0.3));
   }
 }
+
+TEST_CASE("ScanPreprocessor keeps the half-open time span and counts what it dropped", "[frontend][preprocess]") {
+  std::mt19937_64 rng(12);
+  auto scan = randomScan(2000, rng);  // t = 100 + 1e-5 i
+  scan[10].p_L.y() = std::numeric_limits<float>::infinity();
+  scan[20].p_L = {0.1f, 0.0f, 0.0f};  // inside min_range
+  PreprocessOptions o;
+  o.voxel_m = 0.0;  // keep every point that survives the span and the crop
+  o.t_min = scan[5].t;
+  o.t_max = scan[1500].t;  // excluded
+  ScanPreprocessor pre;
+  const auto& out = pre.run(scan, o);
+  CHECK(pre.stats().outside_time == 5 + 500);
+  CHECK(pre.stats().non_finite == 1);
+  CHECK(pre.stats().outside_range == 1 + std::size_t(std::count_if(scan.begin() + 5, scan.begin() + 1500, [&](const LidarPoint& p) {
+                                          return p.p_L.allFinite() && p.p_L.norm() > o.max_range_m;
+                                        })));
+  REQUIRE(!out.empty());
+  CHECK(out.front().t == scan[5].t);
+  CHECK(out.back().t < o.t_max);
+  CHECK(out.size() == 1495 - pre.stats().non_finite - pre.stats().outside_range);
+  PreprocessOptions bad = o;
+  bad.t_max = bad.t_min;
+  CHECK_FALSE(bad.isValid());
+}
