@@ -73,7 +73,9 @@ struct Options {
   int lm_iterations_per_round = 3;
   double relative_cost_tolerance = 1e-6;
   double step_tolerance = 1e-6;
-  int num_threads = 1;  ///< threads for the solver's evaluation/assembly and the association (1 = serial path)
+  /// Threads for the solver's evaluation/assembly and the plane association (1 = the serial
+  /// path). Any count gives the same trajectory bit for bit (tests/estimator/test_determinism).
+  int num_threads = 2;
 
   // --- start-up ----------------------------------------------------------------------
   double still_duration_s = 1.0;        ///< standstill needed before the first window

@@ -16,7 +16,7 @@ struct RunArgs {
   std::string input, out, config, mode = "full";
   bool mode_given = false;  ///< --mode on the command line wins over the config's `mode:`
   double radar_weight_scale = 1.0;
-  int threads = 1;
+  int threads = 0;  // 0: the config's num_threads, else Options' default
   bool profile = false, quiet = false;
 };
 
@@ -33,7 +33,7 @@ int run_command(const RunArgs& a) {
     return 1;
   }
   o.radar_weight_scale *= a.radar_weight_scale;
-  o.num_threads = a.threads;
+  if (a.threads > 0) o.num_threads = a.threads;
   const std::filesystem::path in(a.input);
   if (!std::filesystem::exists(in)) {
     std::cerr << "trail_odom run: input '" << a.input << "' does not exist\n";
@@ -87,7 +87,10 @@ void add_run_command(CLI::App& app) {
                                "mode, else full)");
   cmd->add_option("--radar-weight-scale", a->radar_weight_scale,
                   "multiplies the nominal Doppler weight w_R (fixed-best comparison)");
-  cmd->add_option("--threads", a->threads, "solver assembly threads (1 = serial)");
+  cmd->add_option("--threads", a->threads,
+                  "threads for the solver's evaluation/assembly and the association (1 = serial; "
+                  "default: the config's num_threads, else 2); the result is the same for any count")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--profile", a->profile, "also write solver_iterations.csv");
   cmd->add_flag("--quiet", a->quiet, "no progress bar");
   cmd->callback([a, mode] {

@@ -226,6 +226,7 @@ struct Args {
   std::vector<int> points{1000, 2000, 5000, 10000, 20000};
   bool quick = false, skip_memory = false;
   std::uint64_t seed = 1;
+  int threads = estimator::Options{}.num_threads;  // the estimator's default
 };
 
 std::string num(double v) {
@@ -315,6 +316,7 @@ ScalingRow run_scaling(const Args& a, int points, double knot_dt, double lidar_h
   auto sim = make_sim(a.scene, a.seed, a.scaling_duration, points, lidar_hz);
   estimator::Options o;
   o.knot_dt_s = knot_dt;
+  o.num_threads = a.threads;
   estimator::Estimator est(o, sim->calibration());
   std::vector<std::vector<estimator::ScanResult>> res;
   sensors::SimChunk ch;
@@ -372,6 +374,7 @@ MemResult run_memory(const Args& a) {
   auto sim = make_sim(a.memory_scene, a.seed, a.memory_duration, 0, 0);
   m.duration = sim->duration();
   estimator::Options o;
+  o.num_threads = a.threads;
   estimator::Estimator est(o, sim->calibration());
   // A shadow of the estimator's local map with its options, fed the ground-truth-posed scans,
   // so that the map's own size is visible (the estimator does not expose its map).
@@ -444,6 +447,7 @@ StreamResult run_stream(const Args& a, bool count) {
   StreamResult s;
   auto sim = make_sim(a.scene, a.seed, a.stream_duration, 0, 0);
   estimator::Options o;
+  o.num_threads = a.threads;
   estimator::Estimator est(o, sim->calibration());
   s.imu_period_ms = 1000.0 / sim->calibration().imu_rate_hz;
   if (count) {
@@ -522,6 +526,8 @@ int main(int argc, char** argv) {
   app.add_option("--points", a.points, "LiDAR points per scan of the scaling table")->capture_default_str();
   app.add_flag("--quick", a.quick, "short runs (6 s scaling, 60 s memory, 12 s streams)");
   app.add_flag("--skip-memory", a.skip_memory, "skip the long sequence");
+  app.add_option("--threads", a.threads, "estimator threads (solver evaluation/assembly, association)")
+      ->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
   if (a.quick) {  // explicit durations win
     if (!app.count("--scaling-duration")) a.scaling_duration = 6.0;
@@ -560,7 +566,7 @@ int main(int argc, char** argv) {
   std::ostringstream md, js;
   const std::string label = std::string(a.quick ? "quick, " : "") + a.scene + ", seed " + std::to_string(a.seed);
   md << "### Profile (`trail_bench_profile --out " << a.out << (a.quick ? " --quick" : "") << "`)\n\n";
-  md << "CPU: " << cpu << ", " << hw << " hardware threads, one solver thread, load average "
+  md << "CPU: " << cpu << ", " << hw << " hardware threads, " << a.threads << " estimator thread" << (a.threads == 1 ? "" : "s") << ", load average "
      << fx(load[0], 2) << " at the start; " << fx(wall / 60.0, 1) << " min. `full` mode, scene "
      << a.scene << ", seed " << a.seed << ", medians over post-start-up scans.\n\n";
   md << "#### Scaling with LiDAR points per scan (" << fx(a.scaling_duration, 0) << " s runs)\n\n";
