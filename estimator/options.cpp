@@ -72,6 +72,10 @@ bool Options::is_valid(std::string* why) const {
 #undef TRAIL_REQUIRE_POSITIVE
   if (!(tau > 0.0 && tau < 1.0)) return fail(why, "tau", "must be in (0, 1)");
   if (!(eta >= 0.0 && std::isfinite(eta))) return fail(why, "eta", "must be >= 0");
+  if (!(sphericity_floor > 0.0 && sphericity_floor <= 1.0))
+    return fail(why, "sphericity_floor", "must be in (0, 1]");
+  if (!(gamma_max == 0.0 || (gamma_max >= 1.0 && std::isfinite(gamma_max))))
+    return fail(why, "gamma_max", "must be 0 (none) or a finite number >= 1");
   if (max_range_m <= min_range_m) return fail(why, "max_range_m", "must exceed min_range_m");
   if (min_radar_inliers < 1) return fail(why, "min_radar_inliers", "must be >= 1");
   if (min_plane_matches < 1) return fail(why, "min_plane_matches", "must be >= 1");

@@ -52,6 +52,8 @@ struct Options {
   double tau = 0.2;        ///< weak-direction eigenvalue ratio
   double cond_max = 30.0;  ///< LOS coverage threshold on cond(M) for d = 2
   double eta = 2.0;        ///< alpha sharpness
+  double sphericity_floor = 1e-3;  ///< gamma_raw = 1 / max(S, floor), Eq. (gamma-schedule)
+  double gamma_max = 0.0;  ///< cap on gamma_applied; 0 = none (the paper). Beyond the paper.
   int min_normals = 50;    ///< fewer: no LiDAR geometry this window
 
   // --- LiDAR -------------------------------------------------------------------------

@@ -441,6 +441,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     const frontend::ScanNormals normals = frontend::estimateScanNormals(p_Lb, no);
     frontend::DegeneracyOptions dopt;
     dopt.tau = opt.tau;
+    dopt.sphericity_floor = opt.sphericity_floor;
     dopt.min_normals = std::size_t(opt.min_normals);
     deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
     diag.normals = int(deg.num_normals);
@@ -471,6 +472,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   frontend::WeightOptions wo;
   wo.eta = opt.eta;
   wo.max_cond_M = opt.cond_max;
+  wo.gamma_max = opt.gamma_max;
   const frontend::RadarWeights rw = frontend::computeRadarWeights(deg, R_L_R, los, wo);
   std::vector<double> dscale(dop.size(), 1.0);
   for (std::size_t j = 0; j < dop.size(); ++j) dscale[j] = rw.scale(wmode, j);
@@ -501,6 +503,16 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<Eigen::Vector3d> x_W, x_moved;
   std::vector<std::size_t> moved;
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
+  auto add_lidar = [&](solver::Problem& P) {
+    for (std::size_t i : good) {
+      const int s = traj->rot.segment(plane_pts[i].t).s;
+      P.add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
+                                             assoc[i]->n_W, assoc[i]->q_W),
+                     spline_blocks(P, *traj, s, true),
+                     solver::ResidualWeight(weights.lidar, 1.0,
+                                            solver::Loss::huber(opt.lidar_huber_scale)));
+    }
+  };
   for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
     bool changed = round == 0;
     if (lidar_possible) {
@@ -544,18 +556,10 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     matches = 0;
     if (lidar_possible) {
       matches = int(good.size());
-      if (matches >= opt.min_plane_matches) {
-        for (std::size_t i : good) {
-          const int s = traj->rot.segment(plane_pts[i].t).s;
-          P->add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
-                                                  assoc[i]->n_W, assoc[i]->q_W),
-                          spline_blocks(*P, *traj, s, true),
-                          solver::ResidualWeight(weights.lidar, 1.0,
-                                                 solver::Loss::huber(opt.lidar_huber_scale)));
-        }
-      } else {
+      if (matches >= opt.min_plane_matches)
+        add_lidar(*P);
+      else
         matches = 0;
-      }
     }
     const bool has_work = matches > 0 || radar_on || round == 0;
     if (!has_work) break;
@@ -596,6 +600,19 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     diag.message = "no radar inliers and no plane matches: IMU + prior only";
   }
 
+  // With marginalize_doppler_nominal the prior sees the Doppler terms at the nominal w_R
+  // (DESIGN.md 5.8's option): the same residuals at the solved state, scale 1. Only a
+  // window whose weights were adapted needs the second problem.
+  const solver::Linearization* lin = solver.final_linearization();
+  if (opt.marginalize_doppler_nominal && radar_on &&
+      std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
+    auto Pn = std::make_unique<solver::Problem>();
+    add_base(*Pn, nullptr);
+    if (matches > 0) add_lidar(*Pn);
+    last = std::move(Pn);
+    lin = nullptr;  // evaluated by the marginalisation itself
+  }
+
   // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
   // The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
   // problem is marginalised, so no block can linger in the prior unidentified.
@@ -620,7 +637,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       if (!keep) remove.push_back(solver::BlockId(id));
     }
     solver::MarginalizationResult mr;
-    prior = solver::marginalize(*last, remove, {}, &mr, solver.final_linearization());
+    prior = solver::marginalize(*last, remove, {}, &mr, lin);
     prior_tags.clear();
     double pos_trace = 0.0;
     for (std::size_t i = 0; i < prior.blocks().size(); ++i) {

@@ -32,6 +32,8 @@ bool WeightOptions::isValid(std::string* why) const {
   if (!(eta > 0.0 && std::isfinite(eta))) return fail("eta must be > 0");
   if (!(max_cond_M > 1.0)) return fail("max_cond_M must be > 1");
   if (!(rel_eig_eps >= 0.0 && rel_eig_eps < 1.0)) return fail("rel_eig_eps in [0, 1)");
+  if (!(gamma_max == 0.0 || (gamma_max >= 1.0 && std::isfinite(gamma_max))))
+    return fail("gamma_max must be 0 (none) or a finite number >= 1");
   return true;
 }
 
@@ -86,7 +88,7 @@ RadarWeights computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R
   w.gate_on = w.coverage_ok;  // d > 0 here
   if (!w.gate_on) return w;
 
-  w.gamma_applied = w.gamma_raw;
+  w.gamma_applied = options.gamma_max > 0.0 ? std::min(w.gamma_raw, options.gamma_max) : w.gamma_raw;
   // Eq. (exp-weights), shifted by max a for overflow safety (the shift cancels).
   const double a_max = *std::max_element(a.begin(), a.end());
   double sum = 0.0;

@@ -23,6 +23,11 @@ struct WeightOptions {
   double eta = 2.0;           ///< sharpness of Eq. (exp-weights) [-]
   double max_cond_M = 30.0;   ///< d = 2 coverage passes iff cond(M) < this
   double rel_eig_eps = 1e-12; ///< cond(M) = inf when l_min(M) <= eps l_max(M)
+  /// Upper bound on gamma_applied; 0 = none (the paper: gamma = 1/max(S, 1e-3) reaches 1000).
+  /// An option beyond the paper: on a scan whose normals are nearly all ground, S -> 0 while
+  /// the map residuals still fix the plane; a cap bounds how far a biased Doppler term can
+  /// pull (open_field: see the notes of issue 5).
+  double gamma_max = 0.0;
 
   bool isValid(std::string* why = nullptr) const;
 };

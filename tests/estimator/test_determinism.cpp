@@ -103,3 +103,31 @@ TEST_CASE("association: a round with unchanged matches is skipped", "[odometry][
   }
   CHECK(lidar_windows >= 40);
 }
+
+// DESIGN.md 5.8: Doppler terms are marginalised with the weights they were solved with; the
+// option marginalize_doppler_nominal uses the nominal w_R instead. In `fixed` mode the two
+// are the same problem; in `full` mode, once a window adapts its weights, the priors differ.
+TEST_CASE("marginalize_doppler_nominal: same as default in fixed mode, different in full mode",
+          "[odometry][determinism]") {
+  estimator::Options nominal;
+  nominal.marginalize_doppler_nominal = true;
+  const auto fixed_default = run_modes(short_spec(), {Mode::kFixed}, estimator::Options{});
+  const auto fixed_nominal = run_modes(short_spec(), {Mode::kFixed}, nominal);
+  check_identical(fixed_default.runs[0].run, fixed_nominal.runs[0].run);
+
+  const auto full_default = run_modes(short_spec(), {Mode::kFull}, estimator::Options{});
+  const auto full_nominal = run_modes(short_spec(), {Mode::kFull}, nominal);
+  testing::check_complete(full_nominal.runs[0].run);
+  const auto& a = full_default.runs[0].run.results;
+  const auto& b = full_nominal.runs[0].run.results;
+  REQUIRE(a.size() == b.size());
+  int adapted = 0;
+  bool differ = false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (!a[i].has_pose) continue;
+    adapted += a[i].diag.gamma_applied != 1.0 || a[i].diag.alpha_min != a[i].diag.alpha_max;
+    if (adapted > 0 && i + 1 < a.size()) differ |= !(a[i + 1].T_W_I.t == b[i + 1].T_W_I.t);
+  }
+  REQUIRE(adapted > 0);
+  CHECK(differ);
+}

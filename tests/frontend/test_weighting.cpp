@@ -135,3 +135,25 @@ TEST_CASE("the gate and the per-mode scales", "[frontend][weighting]") {
   CHECK_FALSE(parseMode("nope").has_value());
   CHECK(std::string(toString(Mode::gamma)) == "gamma");
 }
+
+TEST_CASE("gamma_max caps gamma_applied, never gamma_raw; 0 leaves the paper's schedule", "[frontend][weighting]") {
+  const auto los = spreadLos();
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  Degeneracy g = makeDeg(1);
+  g.sphericity = 1e-3;
+  g.gamma_raw = 1000.0;
+  WeightOptions o;
+  CHECK(computeRadarWeights(g, I, los, o).gamma_applied == 1000.0);
+  o.gamma_max = 10.0;
+  REQUIRE(o.isValid());
+  const RadarWeights w = computeRadarWeights(g, I, los, o);
+  CHECK(w.gamma_raw == 1000.0);
+  CHECK(w.gamma_applied == 10.0);
+  CHECK(w.scale(Mode::full, 1) == Approx(10.0 * w.alpha[1]));
+  g.gamma_raw = 4.0;  // below the cap: untouched
+  CHECK(computeRadarWeights(g, I, los, o).gamma_applied == 4.0);
+  o.gamma_max = 0.5;
+  std::string why;
+  CHECK_FALSE(o.isValid(&why));
+  CHECK(why.find("gamma_max") != std::string::npos);
+}
