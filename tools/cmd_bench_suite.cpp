@@ -59,6 +59,7 @@ struct SuiteArgs {
   std::vector<double> ks{3, 10, 30, 100, 1000};
   std::vector<double> etas{0, 0.5, 1.25, 1.75, 2, 3, 4};
   std::string eta_scene = "tunnel";
+  double gamma_max = 10.0;  // the capped-gamma variant beyond the paper (0 = not run)
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
@@ -164,6 +165,7 @@ struct Variant {
   estimator::Mode mode = estimator::Mode::kFull;
   double k = 1.0;
   double eta = kDefaultEta;
+  double gamma_max = 0.0;  // Options::gamma_max
 };
 
 std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) {
@@ -174,6 +176,8 @@ std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) 
     v.push_back({"alpha", Mode::kAlpha});
     v.push_back({"gamma", Mode::kGamma});
   }
+  if (a.gamma_max > 0.0)
+    v.push_back({"full_gmax" + k_label(a.gamma_max), Mode::kFull, 1.0, kDefaultEta, a.gamma_max});
   if (scene == a.eta_scene) {
     for (double e : a.etas)
       if (e != kDefaultEta) v.push_back({"full_eta" + k_label(e), Mode::kFull, 1.0, e});
@@ -296,6 +300,7 @@ TaskResult run_task(const std::string& scene_name, std::uint64_t seed, const Sui
     o.mode = v.mode;
     o.radar_weight_scale = v.k;
     o.eta = v.eta;
+    o.gamma_max = v.gamma_max;
     o.num_threads = 1;
     ests.push_back(std::make_unique<estimator::Estimator>(o, sim->calibration()));
     ptrs.push_back(ests.back().get());
@@ -681,6 +686,25 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   }
   js << "  ]},\n";
 
+  // ---- Table 4b: an option beyond the paper
+  js << "  \"gamma_cap\": {\"gamma_max\": " << num(a.gamma_max) << ", \"rows\": [\n";
+  if (a.gamma_max > 0.0) {
+    const std::string gl = "full_gmax" + k_label(a.gamma_max);
+    md << "\n### Table 4b — `full` with gamma_applied capped at " << k_label(a.gamma_max)
+       << " (option `gamma_max`, beyond the paper; default off), ATE [m], mean over seeds\n\n";
+    md << "| scene | fixed | full | full, gamma <= " << k_label(a.gamma_max) << " |\n|---|---|---|---|\n";
+    for (std::size_t si = 0; si < scenes.size(); ++si) {
+      const auto& sc = scenes[si];
+      const Agg fx = R.agg(sc, "fixed"), full = R.agg(sc, "full"), cap = R.agg(sc, gl);
+      md << "| " << sc << " | " << sig3(fx.ate) << mark(fx) << " | " << sig3(full.ate) << mark(full)
+         << " | " << sig3(cap.ate) << mark(cap) << " |\n";
+      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
+         << ", \"full_ate_m\": " << num(full.ate) << ", \"capped_ate_m\": " << num(cap.ate)
+         << ", \"capped_rte_m_per_m\": " << num(cap.rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
+    }
+  }
+  js << "  ]},\n";
+
   // ---- Table 5
   md << "\n### Table 5 — runtime per stage (`full`, ms per scan, median / p99 over post-start-up scans)\n\n";
   md << "CPU: " << cpu << ", " << hw << " hardware threads; one solver thread; 20k raw LiDAR "
@@ -933,6 +957,10 @@ void add_bench_suite_command(CLI::App& app) {
   cmd->add_option("--jobs", a->jobs, "sequences simulated and run in parallel")->capture_default_str();
   cmd->add_option("--ks", a->ks, "fixed-best radar weight multipliers k")->capture_default_str();
   cmd->add_option("--etas", a->etas, "eta values of the sensitivity table")->capture_default_str();
+  cmd->add_option("--gamma-max", a->gamma_max,
+                  "also run full with gamma_applied capped at this (option beyond the paper; 0 = skip)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--eta-scene", a->eta_scene, "scene of the eta table")->capture_default_str();
   cmd->add_option("--commit", a->commit,
                   "source revision printed in the outputs (default: git describe --dirty of the "
