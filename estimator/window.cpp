@@ -499,12 +499,12 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // again, so the loop ends there.
   std::vector<std::optional<frontend::PlaneMatch>> assoc;
   std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
-  std::vector<std::size_t> good, good_prev;
+  std::vector<std::size_t> good, good_prev, good_solved;  // good_solved: in `last`
   std::vector<Eigen::Vector3d> x_W, x_moved;
   std::vector<std::size_t> moved;
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
-  auto add_lidar = [&](solver::Problem& P) {
-    for (std::size_t i : good) {
+  auto add_lidar = [&](solver::Problem& P, const std::vector<std::size_t>& pts) {
+    for (std::size_t i : pts) {
       const int s = traj->rot.segment(plane_pts[i].t).s;
       P.add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
                                              assoc[i]->n_W, assoc[i]->q_W),
@@ -551,18 +551,13 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       good_prev = good;
     }
     if (!changed) break;  // the previous round's problem, already solved
+    const int round_matches =
+        lidar_possible && int(good.size()) >= opt.min_plane_matches ? int(good.size()) : 0;
+    const bool has_work = round_matches > 0 || radar_on || round == 0;
+    if (!has_work) break;  // `last` and `matches` stay those of the previous round
     auto P = std::make_unique<solver::Problem>();
     add_base(*P, &dscale);
-    matches = 0;
-    if (lidar_possible) {
-      matches = int(good.size());
-      if (matches >= opt.min_plane_matches)
-        add_lidar(*P);
-      else
-        matches = 0;
-    }
-    const bool has_work = matches > 0 || radar_on || round == 0;
-    if (!has_work) break;
+    if (round_matches > 0) add_lidar(*P, good);
     const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
                          "joint/" + std::to_string(round));
     diag.iterations += r.iterations;
@@ -572,6 +567,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       diag.message = std::string("joint solve: ") + r.message;
     }
     last = std::move(P);
+    matches = round_matches;
+    good_solved = round_matches > 0 ? good : std::vector<std::size_t>{};
     ++diag.association_rounds;
     if (matches == 0) break;  // nothing to re-associate
     if (r.converged() && r.iterations <= 1) break;
@@ -608,7 +605,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
     auto Pn = std::make_unique<solver::Problem>();
     add_base(*Pn, nullptr);
-    if (matches > 0) add_lidar(*Pn);
+    add_lidar(*Pn, good_solved);
     last = std::move(Pn);
     lin = nullptr;  // evaluated by the marginalisation itself
   }
