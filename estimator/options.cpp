@@ -45,6 +45,10 @@ bool Options::is_valid(std::string* why) const {
   TRAIL_REQUIRE_POSITIVE(lidar_sigma)
   TRAIL_REQUIRE_POSITIVE(radar_weight_scale)
   TRAIL_REQUIRE_POSITIVE(doppler_cauchy_scale)
+  if (!(doppler_los_sigma_el_rad >= 0.0 && doppler_los_sigma_el_rad < 0.5))
+    return fail(why, "doppler_los_sigma_el_rad", "must be in [0, 0.5) rad");
+  if (!(doppler_los_sigma_az_rad >= 0.0 && doppler_los_sigma_az_rad < 0.5))
+    return fail(why, "doppler_los_sigma_az_rad", "must be in [0, 0.5) rad");
   TRAIL_REQUIRE_POSITIVE(lidar_huber_scale)
   TRAIL_REQUIRE_POSITIVE(gyro_bias_prior_sigma)
   TRAIL_REQUIRE_POSITIVE(accel_bias_prior_sigma)

@@ -35,6 +35,12 @@ struct Options {
   double lidar_sigma = 0.05;         ///< [m]
   double radar_weight_scale = 1.0;   ///< multiplies w_R (the `fixed-best` comparison)
   double doppler_cauchy_scale = 3.0; ///< Cauchy loss scale [Doppler sigmas]
+  /// Line-of-sight angle noise of the radar [rad] (elevation, azimuth): with either > 0 each
+  /// Doppler term gets the errors-in-variables correction -w v_R^T Sigma_l v_R (see
+  /// window.cpp), which removes the bias a noisy LOS puts into the fitted velocity along the
+  /// radar's narrow axis. 0 = the paper's model (the LOS taken as exact).
+  double doppler_los_sigma_el_rad = 0.0;
+  double doppler_los_sigma_az_rad = 0.0;
   double lidar_huber_scale = 2.0;    ///< Huber loss scale [LiDAR sigmas]
   double gyro_bias_prior_sigma = 0.01;   ///< [rad/s] start-up prior on b_g
   double accel_bias_prior_sigma = 0.1;   ///< [m/s^2] start-up prior on b_a

@@ -332,6 +332,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
                      solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
     }
     if (radar_on) {
+      const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
       for (std::size_t j = 0; j < dop.size(); ++j) {
         const int s = traj->rot.segment(dop[j].t).s;
         const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
@@ -339,6 +340,17 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
                        spline_blocks(P, *traj, s, true),
                        solver::ResidualWeight(weights.doppler, sc,
                                               solver::Loss::cauchy(opt.doppler_cauchy_scale)));
+        if (!eiv) continue;
+        // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
+        // at the true state, so sum w (r^2 - v_R^T Sigma_l v_R) is unbiased where sum w r^2
+        // shrinks v_R along directions the LOS barely spans (the radar's narrow elevation).
+        // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
+        // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
+        // negative weight, so no new Jacobian is needed.
+        for (const Vector3d& u : los_noise_directions(dop[j].l_R, opt.doppler_los_sigma_el_rad,
+                                                      opt.doppler_los_sigma_az_rad))
+          P.add_residual(make_doppler_factor(*traj, dop[j].t, T_I_R, u, 0.0),
+                         spline_blocks(P, *traj, s, true), solver::ResidualWeight(weights.doppler, -sc));
       }
     }
     // A control point touched only near the end of its support (e.g. c_{s+3} by a sample a

@@ -8,6 +8,18 @@
 
 namespace trail::estimator {
 
+std::vector<Eigen::Vector3d> los_noise_directions(const Eigen::Vector3d& l_R, double sigma_el,
+                                                  double sigma_az) {
+  std::vector<Eigen::Vector3d> out;
+  const double el = std::asin(std::clamp(l_R.z(), -1.0, 1.0)), az = std::atan2(l_R.y(), l_R.x());
+  if (sigma_el > 0.0)
+    out.push_back(sigma_el * Eigen::Vector3d(-std::sin(el) * std::cos(az), -std::sin(el) * std::sin(az),
+                                             std::cos(el)));
+  if (sigma_az > 0.0)
+    out.push_back(sigma_az * std::cos(el) * Eigen::Vector3d(-std::sin(az), std::cos(az), 0.0));
+  return out;
+}
+
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 

@@ -50,6 +50,14 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
                                     const Eigen::Vector3d& b_a, const Eigen::Vector3d& g_W,
                                     const std::vector<double>& query_times);
 
+/// Errors-in-variables directions of a radar line of sight l_R (unit, radar frame) whose
+/// elevation and azimuth carry Gaussian noise sigma_el, sigma_az [rad]: Sigma_l = sum u u^T
+/// over the returned u (s_el e_el and s_az cos(el) e_az, unit tangents e). A zero sigma gives
+/// no vector. Options::doppler_los_sigma_*: each u enters the window as a Doppler factor with
+/// LOS u, zero Doppler and weight -w_R (window.cpp).
+std::vector<Eigen::Vector3d> los_noise_directions(const Eigen::Vector3d& l_R, double sigma_el,
+                                                  double sigma_az);
+
 /// x_W of a LiDAR point at its own time on the spline.
 inline Eigen::Vector3d lidar_point_world(const spline::SplitSpline& traj, double t,
                                          const spline::Extrinsic& T_I_L,

@@ -4,6 +4,7 @@
 #include <random>
 
 #include "estimator/window_steps.hpp"
+#include "solver/solver.hpp"
 #include "spline/so3.hpp"
 
 using namespace trail;
@@ -50,4 +51,68 @@ TEST_CASE("window steps: PoseTable matches the spline to micrometres at walking 
   const Eigen::Vector3d q(3.0, -1.0, 2.0);
   const Eigen::Vector3d e0 = traj.rot.rotation(t0) * (T.R * q + T.t) + traj.pos.position(t0);
   CHECK((table.world(t0, T, q) - e0).norm() < 1e-12);
+}
+
+// Options::doppler_los_sigma_*: a Doppler fit on lines of sight with elevation noise shrinks
+// the velocity along the radar's narrow elevation axis (errors in variables); the negative-
+// weight terms built from los_noise_directions() remove that bias. Solved with our solver on
+// one velocity block, the way the window adds them.
+TEST_CASE("window steps: LOS-noise correction removes the errors-in-variables Doppler bias",
+          "[window_steps]") {
+  const double s_el = 4.0 * M_PI / 180.0, s_az = 1.0 * M_PI / 180.0, s_d = 0.05;
+  // Tangents: orthogonal to the LOS, lengths sigma_el and sigma_az cos(el).
+  const Eigen::Vector3d l0 = Eigen::Vector3d(0.9, 0.3, 0.2).normalized();
+  const auto u0 = estimator::los_noise_directions(l0, s_el, s_az);
+  REQUIRE(u0.size() == 2);
+  CHECK(std::abs(u0[0].dot(l0)) < 1e-12);
+  CHECK(std::abs(u0[1].dot(l0)) < 1e-12);
+  CHECK(std::abs(u0[0].dot(u0[1])) < 1e-12);
+  CHECK(u0[0].norm() == Approx(s_el));
+  CHECK(u0[1].norm() == Approx(s_az * std::sqrt(1.0 - l0.z() * l0.z())));
+  CHECK(estimator::los_noise_directions(l0, 0.0, 0.0).empty());
+
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> az_u(-M_PI / 3, M_PI / 3), el_u(-M_PI / 12, M_PI / 12);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Vector3d v_true(0.94, 0.0, -0.34);  // 1 m/s forward, radar tilted 20 deg
+  struct Det { Eigen::Vector3d l; double d; };
+  std::vector<Det> dets;
+  for (int j = 0; j < 20000; ++j) {
+    const double az = az_u(rng), el = el_u(rng);
+    const Eigen::Vector3d l(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const double azm = az + s_az * n(rng), elm = el + s_el * n(rng);
+    dets.push_back({Eigen::Vector3d(std::cos(elm) * std::cos(azm), std::cos(elm) * std::sin(azm), std::sin(elm)),
+                    -l.dot(v_true) + s_d * n(rng)});
+  }
+  auto fit = [&](bool corrected) {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    solver::Problem P;
+    const solver::BlockId b = P.add_vector_block(&v);
+    const double w = 1.0 / (s_d * s_d);
+    for (const Det& det : dets) {
+      P.add_residual(1, {b}, [&v, det](double* r, double* J) {
+        r[0] = det.d + det.l.dot(v);
+        if (J) Eigen::Map<Eigen::RowVector3d>{J} = det.l.transpose();
+        return true;
+      }, solver::ResidualWeight(w));
+      if (!corrected) continue;
+      for (const Eigen::Vector3d& u : estimator::los_noise_directions(det.l, s_el, s_az))
+        P.add_residual(1, {b}, [&v, u](double* r, double* J) {
+          r[0] = u.dot(v);
+          if (J) Eigen::Map<Eigen::RowVector3d>{J} = u.transpose();
+          return true;
+        }, solver::ResidualWeight(w, -1.0));
+    }
+    solver::SolverOptions so;
+    so.max_iterations = 5;
+    solver::Solver s(so);
+    REQUIRE(s.solve(P).usable());
+    return v;
+  };
+  const Eigen::Vector3d plain = fit(false), corrected = fit(true);
+  // Standard error along z: s_d / sqrt(N E[l_z^2]) ~ 2.3e-3 m/s.
+  INFO("plain " << plain.transpose() << "  corrected " << corrected.transpose());
+  CHECK(std::abs(plain.z() - v_true.z()) > 0.03);      // attenuated by ~20 %
+  CHECK(std::abs(corrected.z() - v_true.z()) < 0.01);  // within ~4 standard errors
+  CHECK((corrected - v_true).norm() < 0.5 * (plain - v_true).norm());
 }
