@@ -22,7 +22,7 @@ struct KdTree3f::Impl {
   Cloud cloud;
   Index index;
   explicit Impl(std::vector<Eigen::Vector3f> p)
-      : cloud{std::move(p)}, index(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+      : cloud{std::move(p)}, index(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(24)) {
     index.buildIndex();
   }
 };
