@@ -2,6 +2,12 @@
 
 #include <nanoflann.hpp>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "frontend/voxel_key.hpp"
+
 namespace trail::frontend {
 
 namespace {
@@ -45,6 +51,107 @@ std::size_t KdTree3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vect
   indices->resize(found);
   sq_dists->resize(found);
   return found;
+}
+
+struct GridKnn3f::Impl {
+  std::vector<Eigen::Vector3f> pts;  // sorted by cell
+  std::vector<std::uint32_t> original;  // position in the caller's order
+  std::vector<std::uint32_t> start;  // per cell: [start[c], start[c + 1]) in pts
+  std::vector<std::uint64_t> cell_key;
+  detail::FlatKeyIndex index;  // key -> cell
+  std::vector<std::uint32_t> cell_of, next;
+  std::vector<Eigen::Vector3f> in_order;  // the caller's points, for points()
+  double cell = 1.0, inv = 1.0;
+  float max_d2 = 1.0f;
+
+  std::uint64_t key(const Eigen::Vector3f& p, int dx = 0, int dy = 0, int dz = 0) const {
+    return detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)) + dx,
+                             static_cast<std::int64_t>(std::floor(p.y() * inv)) + dy,
+                             static_cast<std::int64_t>(std::floor(p.z() * inv)) + dz);
+  }
+};
+
+GridKnn3f::GridKnn3f() : impl_(std::make_unique<Impl>()) {}
+GridKnn3f::~GridKnn3f() = default;
+
+void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m) {
+  Impl& I = *impl_;
+  I.cell = max_dist_m > 0.0 ? max_dist_m : 1.0;
+  I.inv = 1.0 / I.cell;
+  I.max_d2 = static_cast<float>(I.cell * I.cell);
+  I.in_order = points;
+  const std::size_t n = points.size();
+  // Counting sort by cell: cell ids in first-seen order, counts, prefix sums, scatter.
+  I.index.reset(n / 2 + 1);
+  I.cell_key.clear();
+  I.cell_of.resize(n);
+  I.start.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint64_t k = I.key(points[i]);
+    std::uint32_t c = I.index.find(k);
+    if (c == detail::FlatKeyIndex::kNone) {
+      c = static_cast<std::uint32_t>(I.cell_key.size());
+      I.index.insert(k, c);
+      I.cell_key.push_back(k);
+      I.start.push_back(0);
+    }
+    ++I.start[c];
+    I.cell_of[i] = c;
+  }
+  std::uint32_t acc = 0;
+  for (auto& s : I.start) {
+    const std::uint32_t cnt = s;
+    s = acc;
+    acc += cnt;
+  }
+  I.start.push_back(acc);
+  I.pts.resize(n);
+  I.original.resize(n);
+  I.next.assign(I.start.begin(), I.start.end() - 1);  // next free slot per cell
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t slot = I.next[I.cell_of[i]]++;
+    I.pts[slot] = points[i];
+    I.original[slot] = static_cast<std::uint32_t>(i);
+  }
+}
+
+const std::vector<Eigen::Vector3f>& GridKnn3f::points() const { return impl_->in_order; }
+
+std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vector<std::size_t>* indices,
+                           std::vector<float>* sq_dists) const {
+  const Impl& I = *impl_;
+  indices->clear();
+  sq_dists->clear();
+  if (k == 0 || !query.allFinite()) return 0;
+  // Sorted (distance, original index) of the best k so far; up to kMax on the stack.
+  constexpr std::size_t kMax = 64;
+  std::array<std::pair<float, std::uint32_t>, kMax + 1> buf;
+  k = std::min(k, kMax);
+  std::size_t nb = 0;
+  for (int dx = -1; dx <= 1; ++dx)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dz = -1; dz <= 1; ++dz) {
+        const std::uint32_t c = I.index.find(I.key(query, dx, dy, dz));
+        if (c == detail::FlatKeyIndex::kNone) continue;
+        for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
+          const float d2 = (I.pts[j] - query).squaredNorm();
+          if (d2 > I.max_d2) continue;
+          const std::pair<float, std::uint32_t> cand{d2, I.original[j]};
+          if (nb == k && !(cand < buf[nb - 1])) continue;
+          std::size_t pos = nb;
+          while (pos > 0 && cand < buf[pos - 1]) {
+            buf[pos] = buf[pos - 1];
+            --pos;
+          }
+          buf[pos] = cand;
+          if (nb < k) ++nb;
+        }
+      }
+  for (std::size_t q = 0; q < nb; ++q) {
+    indices->push_back(buf[q].second);
+    sq_dists->push_back(buf[q].first);
+  }
+  return nb;
 }
 
 }  // namespace trail::frontend

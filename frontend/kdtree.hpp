@@ -31,4 +31,30 @@ class KdTree3f {
   std::unique_ptr<Impl> impl_;
 };
 
+/// Exact k nearest neighbours within a fixed radius, on a uniform grid of cells of that
+/// radius (a query visits its cell and the 26 around it). For a small scan subsample with a
+/// neighbour-distance bound this beats building a kd-tree; the scan normals use it, the
+/// kd-tree above is the reference it is tested against. Build once; const queries are
+/// thread-safe. Buffers are reused by rebuild().
+class GridKnn3f {
+ public:
+  GridKnn3f();
+  ~GridKnn3f();
+  GridKnn3f(const GridKnn3f&) = delete;
+  GridKnn3f& operator=(const GridKnn3f&) = delete;
+
+  /// Indexes `points` (copied); max_dist_m > 0 is the search radius and the cell edge.
+  void rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m);
+  const std::vector<Eigen::Vector3f>& points() const;
+
+  /// The min(k, 64, found) nearest points within max_dist_m of `query`, nearest first (ties:
+  /// lower index first): indices into points() and squared distances. Returns the count.
+  std::size_t knn(const Eigen::Vector3f& query, std::size_t k, std::vector<std::size_t>* indices,
+                  std::vector<float>* sq_dists) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 }  // namespace trail::frontend

@@ -50,7 +50,10 @@ ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const N
     for (std::size_t i = 0; i < kept.size(); ++i) kept[i] = samples[i * samples.size() / kept.size()];
     samples.swap(kept);
   }
-  const KdTree3f tree(std::move(finite));
+  // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same
+  // neighbours as a kd-tree for every candidate the distance check below can accept.
+  GridKnn3f tree;
+  tree.rebuild(finite, options.max_neighbor_dist_m);
   const auto& pts = tree.points();
   out.candidates = samples.size();
   out.normals.reserve(samples.size());

@@ -48,6 +48,54 @@ TEST_CASE("KdTree3f kNN agrees with brute force", "[frontend][map]") {
   CHECK(tree.knn(Eigen::Vector3f::Zero(), 5000, &idx, &d2) == pts.size());
 }
 
+TEST_CASE("GridKnn3f: exact kNN within its radius, the kd-tree's answer, after rebuilds", "[frontend][map]") {
+  std::mt19937_64 rng(23);
+  GridKnn3f grid;
+  for (int round = 0; round < 3; ++round) {
+    const float half = round == 0 ? 3.0f : round == 1 ? 2.0f : 6.0f;  // dense, denser, sparse
+    std::uniform_real_distribution<float> U(-half, half);
+    std::vector<Eigen::Vector3f> pts(round == 2 ? 500 : 2500);
+    for (auto& p : pts) p = Eigen::Vector3f(U(rng), U(rng), U(rng));
+    const double r = 0.8;
+    grid.rebuild(pts, r);
+    REQUIRE(grid.points() == pts);
+    const KdTree3f tree(pts);
+    std::vector<std::size_t> gi, ti;
+    std::vector<float> gd, td;
+    int full = 0, partial = 0;
+    for (int t = 0; t < 300; ++t) {
+      const Eigen::Vector3f q = t % 2 ? pts[std::size_t(t) % pts.size()] : Eigen::Vector3f(U(rng), U(rng), U(rng));
+      const std::size_t n = grid.knn(q, 10, &gi, &gd);
+      // Brute force: every point within r, nearest first (index breaks ties).
+      std::vector<std::pair<float, std::size_t>> brute;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const float d2 = (pts[i] - q).squaredNorm();
+        if (d2 <= float(r * r)) brute.push_back({d2, i});
+      }
+      std::sort(brute.begin(), brute.end());
+      REQUIRE(n == std::min<std::size_t>(10, brute.size()));
+      for (std::size_t i = 0; i < n; ++i) {
+        CHECK(gi[i] == brute[i].second);
+        CHECK(gd[i] == brute[i].first);
+      }
+      // Where all k lie within r, the kd-tree returns the same neighbours.
+      if (n == 10) {
+        ++full;
+        REQUIRE(tree.knn(q, 10, &ti, &td) == 10);
+        for (std::size_t i = 0; i < n; ++i) CHECK(td[i] == Approx(gd[i]).margin(1e-6));
+      } else {
+        ++partial;
+      }
+    }
+    if (round != 2) CHECK(full > 20);
+    if (round == 2) CHECK(partial > 20);
+  }
+  std::vector<std::size_t> gi;
+  std::vector<float> gd;
+  CHECK(grid.knn(Eigen::Vector3f(1e6f, 0.0f, 0.0f), 5, &gi, &gd) == 0);
+  CHECK(grid.knn(Eigen::Vector3f(NAN, 0.0f, 0.0f), 5, &gi, &gd) == 0);
+}
+
 TEST_CASE("LocalMap kNN is exact within the search radius (vs brute force)", "[frontend][map]") {
   LocalMapOptions o;
   o.min_point_spacing_m = 0.0;
