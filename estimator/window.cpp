@@ -437,14 +437,22 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     diag.lidar_points = int(base.size());
     const Matrix3d R_b = traj->rot.rotation(t_b);
     const Vector3d p_b = traj->pos.position(t_b);
-    std::vector<Eigen::Vector3d> p_Lb;
-    p_Lb.reserve(base.size());
+    // Only the normals' support points are deskewed: the uniform stride estimateScanNormals
+    // would take of the whole set (an identity stride on this subset).
+    const std::size_t n_base = base.size();
+    const std::size_t n_sup = opt.max_normal_support > 0 && n_base > std::size_t(opt.max_normal_support)
+                                  ? std::size_t(opt.max_normal_support)
+                                  : n_base;
+    std::vector<Eigen::Vector3f> p_Lb;
+    p_Lb.reserve(n_sup);
     const PoseTable ri_poses(*traj, t_a, t_b);
-    for (const auto& pt : base) {
+    for (std::size_t i = 0; i < n_sup; ++i) {
+      const auto& pt = base[i * n_base / n_sup];
       const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
-      p_Lb.push_back(T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t));
-      map_pts.push_back({pt.t, pt.p_L.cast<double>()});
+      p_Lb.push_back((T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t)).cast<float>());
     }
+    map_pts.reserve(n_base);
+    for (const auto& pt : base) map_pts.push_back({pt.t, pt.p_L.cast<double>()});
     const auto t_n = Clock::now();
     frontend::NormalOptions no;
     no.sample_voxel_m = opt.normal_voxel_m;
