@@ -18,6 +18,11 @@ int BlockSparseSymmetric::find(int i, int j) const {
 }
 
 void BlockSparseSymmetric::set_pattern(int n, std::vector<std::pair<int, int>> pairs) {
+  set_pattern(n, &pairs);
+}
+
+void BlockSparseSymmetric::set_pattern(int n, std::vector<std::pair<int, int>>* pairs_scratch) {
+  std::vector<std::pair<int, int>>& pairs = *pairs_scratch;
   num_blocks = n;
   for (auto& p : pairs)
     if (p.first > p.second) std::swap(p.first, p.second);
@@ -38,7 +43,14 @@ void BlockSparseSymmetric::set_pattern(int n, std::vector<std::pair<int, int>> p
 }
 
 Eigen::MatrixXd BlockSparseSymmetric::to_dense() const {
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(dim(), dim());
+  Eigen::MatrixXd A;
+  to_dense(&A);
+  return A;
+}
+
+void BlockSparseSymmetric::to_dense(Eigen::MatrixXd* out) const {
+  Eigen::MatrixXd& A = *out;
+  A.setZero(dim(), dim());
   for (int j = 0; j < num_blocks; ++j) {
     for (int k = col_start[j]; k < col_start[j + 1]; ++k) {
       const int i = row_block[k];
@@ -54,7 +66,6 @@ Eigen::MatrixXd BlockSparseSymmetric::to_dense() const {
       }
     }
   }
-  return A;
 }
 
 Eigen::VectorXd BlockSparseSymmetric::multiply(const Eigen::VectorXd& x) const {
@@ -66,14 +77,14 @@ namespace {
 class DenseLdlt final : public LinearSolver {
  public:
   bool factorize(const BlockSparseSymmetric& H, std::string* message) override {
-    A_ = H.to_dense();
+    H.to_dense(&A_);
     ldlt_.compute(A_);
     if (ldlt_.info() != Eigen::Success) {
       if (message) *message = "dense LDLT: numerical issue";
       ok_ = false;
       return false;
     }
-    const Eigen::VectorXd D = ldlt_.vectorD();
+    const auto D = ldlt_.vectorD();  // a view: no copy
     const double dmax = D.size() ? D.cwiseAbs().maxCoeff() : 0.0;
     // Window problems span a wide range of information (bias random walk ~1e10 next to
     // weakly observed directions ~1e-2), so the pivot test is far below eps * dmax: it only
@@ -158,13 +169,13 @@ class Cholmod final : public LinearSolver {
     B.z = nullptr;
     B.xtype = CHOLMOD_REAL;
     B.dtype = CHOLMOD_DOUBLE;
-    cholmod_dense* X = cholmod_solve(CHOLMOD_A, L_, &B, &c_);
-    if (!X) {
+    // cholmod_solve2 (what cholmod_solve calls) keeps the result and its workspaces X_, Y_,
+    // E_ for the next solve of the same size: no allocation in steady state.
+    if (!cholmod_solve2(CHOLMOD_A, L_, &B, nullptr, &X_, nullptr, &Y_, &E_, &c_) || !X_) {
       if (message) *message = "CHOLMOD: solve failed (status " + std::to_string(c_.status) + ")";
       return false;
     }
-    *out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), rhs.size());
-    cholmod_free_dense(&X, &c_);
+    *out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X_->x), rhs.size());
     return true;
   }
 
@@ -172,6 +183,9 @@ class Cholmod final : public LinearSolver {
   void release() {
     if (L_) cholmod_free_factor(&L_, &c_);
     if (A_) cholmod_free_sparse(&A_, &c_);
+    if (X_) cholmod_free_dense(&X_, &c_);
+    if (Y_) cholmod_free_dense(&Y_, &c_);
+    if (E_) cholmod_free_dense(&E_, &c_);
   }
 
   bool analyse(const BlockSparseSymmetric& H, std::string* message) {
@@ -218,6 +232,7 @@ class Cholmod final : public LinearSolver {
   cholmod_common c_;
   cholmod_sparse* A_ = nullptr;
   cholmod_factor* L_ = nullptr;
+  cholmod_dense *X_ = nullptr, *Y_ = nullptr, *E_ = nullptr;  // solve result and workspaces
   int nb_ = -1;
   std::vector<int> col_start_, row_block_, src_;
   int analyses_ = 0;

@@ -34,8 +34,13 @@ struct BlockSparseSymmetric {
   /// Builds the pattern from (i, j) pairs (any order, duplicates allowed, i/j swapped to
   /// i <= j); every diagonal block is always stored. Values are zeroed.
   void set_pattern(int num_blocks, std::vector<std::pair<int, int>> pairs);
+  /// Same, using *pairs as scratch (reordered and extended): with enough capacity in *pairs
+  /// and in this matrix, no allocation.
+  void set_pattern(int num_blocks, std::vector<std::pair<int, int>>* pairs);
   /// Full symmetric dense copy.
   Eigen::MatrixXd to_dense() const;
+  /// Same into *A (resized; no allocation when it already has the size).
+  void to_dense(Eigen::MatrixXd* A) const;
   /// y = H x.
   Eigen::VectorXd multiply(const Eigen::VectorXd& x) const;
   bool same_pattern(const BlockSparseSymmetric& o) const {

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <unordered_map>
 #include <chrono>
 #include <cmath>
 #include <utility>
@@ -41,6 +40,13 @@ struct Program {
   std::vector<int> run_end;             // per residual: end of its run (see build_program)
   BlockSparseSymmetric H;               // pattern (values zero)
   int r_size = 0, J_size = 0;
+
+  // Scratch of build_program, kept so that rebuilding a program of the same size reuses
+  // its capacity (no allocation in steady state).
+  std::vector<std::vector<int>> cols;          // per free block: unique lower rows
+  std::vector<int> same_as;                    // per residual: root residual or -1
+  std::vector<std::pair<std::uint64_t, int>> first_with;  // open-addressing table (hash, residual)
+  std::vector<std::pair<int, int>> unique_pairs;
 };
 
 struct Evaluation {
@@ -66,7 +72,9 @@ void build_program(const Problem& problem, Program* P) {
   const int nf = static_cast<int>(P->free_blocks.size());
 
   // Column-wise unique row lists (columns are short: a linear scan beats a sort).
-  std::vector<std::vector<int>> cols(nf);
+  auto& cols = P->cols;
+  if (cols.size() < static_cast<std::size_t>(nf)) cols.resize(nf);
+  for (int j = 0; j < nf; ++j) cols[j].clear();
   P->r_offset.resize(nr);
   P->J_offset.resize(nr);
   P->pair_start.assign(nr, 0);
@@ -78,9 +86,15 @@ void build_program(const Problem& problem, Program* P) {
   int r_size = 0, J_size = 0;
   // Residuals on the same block list (every LiDAR point of one spline segment, say) share
   // one pair list: derived, inserted into the H pattern and looked up once.
-  std::vector<int> same_as(nr, -1);
-  std::unordered_map<std::uint64_t, int> first_with;
-  first_with.reserve(static_cast<std::size_t>(nr));
+  // first_with maps a block-list hash to the first residual with that hash (linear probing;
+  // key collisions of different lists are detected by comparing the lists).
+  auto& same_as = P->same_as;
+  same_as.assign(nr, -1);
+  std::size_t table_size = 16;
+  while (table_size < 2 * static_cast<std::size_t>(nr)) table_size *= 2;
+  const std::size_t mask = table_size - 1;
+  auto& first_with = P->first_with;
+  first_with.assign(table_size, {0, -1});
   for (int i = 0; i < nr; ++i) {
     const auto& blocks = problem.residual_blocks(i);
     const int dim = problem.residual_dim(i);
@@ -91,9 +105,12 @@ void build_program(const Problem& problem, Program* P) {
     J_size += dim * 3 * nloc;
     std::uint64_t h = 1469598103934665603ull;
     for (BlockId b : blocks) h = (h ^ static_cast<std::uint64_t>(b)) * 1099511628211ull;
-    const auto [it, inserted] = first_with.try_emplace(h, i);
-    if (!inserted && problem.residual_blocks(it->second) == blocks) {
-      const int j = it->second;
+    std::size_t slot = (h ^ (h >> 29)) & mask;
+    while (first_with[slot].second >= 0 && first_with[slot].first != h) slot = (slot + 1) & mask;
+    const bool inserted = first_with[slot].second < 0;
+    if (inserted) first_with[slot] = {h, i};
+    if (!inserted && problem.residual_blocks(first_with[slot].second) == blocks) {
+      const int j = first_with[slot].second;
       same_as[i] = j;
       P->pair_start[i] = P->pair_start[j];
       P->pair_end[i] = P->pair_end[j];
@@ -122,10 +139,11 @@ void build_program(const Problem& problem, Program* P) {
   P->r_size = r_size;
   P->J_size = J_size;
 
-  std::vector<std::pair<int, int>> unique_pairs;
+  auto& unique_pairs = P->unique_pairs;
+  unique_pairs.clear();
   for (int j = 0; j < nf; ++j)
     for (int i : cols[j]) unique_pairs.emplace_back(i, j);
-  P->H.set_pattern(nf, std::move(unique_pairs));
+  P->H.set_pattern(nf, &unique_pairs);
 
   for (int i = 0; i < nr; ++i) {
     const auto& blocks = problem.residual_blocks(i);
@@ -202,6 +220,11 @@ struct Solver::Impl {
   Evaluation eval, trial;
   std::vector<std::vector<double>> chunk_buf;
   Linearization final_lin;  // problem == nullptr: none held
+  // The GN/LM loop's buffers, members so that a solve of the same size as the last one
+  // reuses their storage (no allocation in steady state).
+  BlockSparseSymmetric H, Hd;
+  Eigen::VectorXd g, dx, neg_g, D;
+  std::vector<double> backup;
 
   template <class F>
   void parallel(int threads, int n, F&& f) {
@@ -477,13 +500,16 @@ SolverResult Solver::solve(Problem& problem) {
   LinearSolver* ls = I.linear_solver(o.linear_solver, 3 * nf, o.dense_max_dim, &res.linear_solver_used);
   const int analyses_before = ls->num_symbolic_analyses();
 
-  BlockSparseSymmetric H, Hd;
-  Eigen::VectorXd g, dx, neg_g, D;
-  std::vector<double> backup;
+  BlockSparseSymmetric& H = I.H;
+  BlockSparseSymmetric& Hd = I.Hd;
+  Eigen::VectorXd &g = I.g, &dx = I.dx, &neg_g = I.neg_g, &D = I.D;
+  std::vector<double>& backup = I.backup;
   double mu = o.initial_damping, nu = 2.0;
   bool need_assemble = true;
   res.termination = Termination::MaxIterations;
-  res.message = "maximum number of iterations reached";
+  // The normal terminations' messages fit std::string's small buffer (<= 15 chars): a
+  // steady-state solve allocates nothing (tests/solver/test_solver_alloc.cpp).
+  res.message = "max iterations";
 
   for (int iter = 0; iter < o.max_iterations; ++iter) {
     IterationLog log;
@@ -507,7 +533,7 @@ SolverResult Solver::solve(Problem& problem) {
     if (log.gradient_max <= o.gradient_tolerance) {
       res.iterations = iter;
       res.termination = Termination::GradientConverged;
-      res.message = "gradient below tolerance";
+      res.message = "gradient tol";
       break;
     }
 
@@ -556,7 +582,7 @@ SolverResult Solver::solve(Problem& problem) {
     if (log.step_norm <= o.parameter_tolerance) {
       if (o.log_iterations) res.iterations_log.push_back(log);
       res.termination = Termination::ParameterConverged;
-      res.message = "step norm below tolerance";
+      res.message = "parameter tol";
       break;
     }
 
@@ -627,7 +653,7 @@ SolverResult Solver::solve(Problem& problem) {
     }
     if (std::abs(log.cost - new_cost) <= o.function_tolerance * log.cost) {
       res.termination = Termination::FunctionConverged;
-      res.message = "relative cost change below tolerance";
+      res.message = "function tol";
       break;
     }
   }

@@ -77,6 +77,9 @@ struct SolverResult {
   int accepted_steps = 0;
   double initial_cost = 0;
   double final_cost = 0;
+  /// Why it stopped. The normal terminations (converged, MaxIterations) give a short fixed
+  /// text naming the tolerance ("function tol", "parameter tol", "gradient tol",
+  /// "max iterations"); failures give details.
   std::string message;
   int num_failed_residuals = 0;   ///< residuals whose evaluate() returned false (last eval)
   int num_free_dof = 0;

@@ -252,6 +252,46 @@ TEST_CASE("Symbolic analysis is reused for a rebuilt problem with the same struc
   }
 }
 
+TEST_CASE("A reused Solver gives identical results for identically rebuilt problems", "[solver][lm]") {
+  // The solver keeps its buffers across solves (no allocation in steady state): whatever they
+  // hold from the last solve must not change the next one. Dense (10 blocks) and CHOLMOD (60).
+  for (const int n : {10, 60})
+    for (const int threads : {1, 2}) {
+      SolverOptions o;
+      o.max_iterations = 6;
+      o.num_threads = threads;
+      Solver s(o);
+      std::vector<World> worlds;
+      std::vector<SolverResult> results;
+      for (int rep = 0; rep < 3; ++rep) {
+        std::mt19937 rng(29);
+        worlds.push_back(make_world(n, rng));
+        Problem P;
+        fill_problem(worlds.back(), 12 * n, rng, &P);
+        results.push_back(s.solve(P));
+        if (rep == 0) {  // a different structure in between: the buffers change size
+          std::mt19937 rng2(31);
+          World other = make_world(n / 2 + 3, rng2);
+          Problem Q;
+          fill_problem(other, 8 * n, rng2, &Q);
+          CHECK(s.solve(Q).usable());
+        }
+      }
+      INFO("n " << n << " threads " << threads);
+      CHECK(results[0].linear_solver_used == (n == 10 ? LinearSolverType::Dense : LinearSolverType::Cholmod));
+      CHECK(results[0].accepted_steps >= 2);
+      for (int rep = 1; rep < 3; ++rep) {
+        CHECK(results[rep].iterations == results[0].iterations);
+        CHECK(std::memcmp(&results[rep].final_cost, &results[0].final_cost, sizeof(double)) == 0);
+        bool same = true;
+        for (int i = 0; i < n; ++i)
+          same &= std::memcmp(worlds[rep].R[i].data(), worlds[0].R[i].data(), 9 * sizeof(double)) == 0 &&
+                  std::memcmp(worlds[rep].v[i].data(), worlds[0].v[i].data(), 3 * sizeof(double)) == 0;
+        CHECK(same);
+      }
+    }
+}
+
 TEST_CASE("Robust losses and scales enter as IRLS weights, cost 0.5 scale rho(s)", "[solver][weights]") {
   const double w_nom = 4.0, scale = 2.5, c = 1.5;
   for (auto loss : {Loss::none(), Loss::huber(c), Loss::cauchy(c)}) {
