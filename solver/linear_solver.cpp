@@ -124,6 +124,7 @@ class Cholmod final : public LinearSolver {
     c_.print = 0;
     c_.error_handler = nullptr;
     c_.final_ll = 1;  // simplicial LL^T: an indefinite matrix fails (LDL^T would accept it)
+    c_.final_asis = 1;  // factorize() relies on it: L is left as the numeric step makes it
   }
   ~Cholmod() override {
     release();
@@ -139,9 +140,26 @@ class Cholmod final : public LinearSolver {
     if (!L_ || !(H.num_blocks == nb_ && H.col_start == col_start_ && H.row_block == row_block_)) {
       if (!analyse(H, message)) return false;
     }
-    double* x = static_cast<double*>(A_->x);
+    double* x = static_cast<double*>(S_->x);
     for (std::size_t k = 0; k < src_.size(); ++k) x[k] = H.values[src_[k]];
-    const int status = cholmod_factorize(A_, L_, &c_);
+    // What cholmod_factorize does (CHOLMOD 3, final_asis), minus the two permuted copies
+    // of A it allocates per call: S_ already is that copy.
+    c_.status = CHOLMOD_OK;
+    const std::size_t n = L_->n, nsuper = L_->is_super ? L_->nsuper : 0;
+    cholmod_allocate_work(n, 2 * nsuper + 2 * n, 0, &c_);  // a no-op once allocated
+    double beta[2] = {0.0, 0.0};
+    if (c_.status == CHOLMOD_OK) {
+      if (L_->is_super) {
+        cholmod_super_numeric(S_, nullptr, beta, L_, &c_);
+      } else {
+        const std::size_t grow2 = c_.grow2;
+        L_->is_ll = c_.final_ll ? 1 : 0;
+        if (L_->xtype == CHOLMOD_PATTERN && c_.final_pack) c_.grow2 = 0;
+        cholmod_rowfac(S_, nullptr, beta, 0, n, L_, &c_);
+        c_.grow2 = grow2;
+      }
+    }
+    const int status = c_.status >= CHOLMOD_OK;
     if (!status || c_.status == CHOLMOD_OUT_OF_MEMORY) {
       if (message) *message = "CHOLMOD: factorisation failed (status " + std::to_string(c_.status) + ")";
       return false;
@@ -171,6 +189,14 @@ class Cholmod final : public LinearSolver {
     B.dtype = CHOLMOD_DOUBLE;
     // cholmod_solve2 (what cholmod_solve calls) keeps the result and its workspaces X_, Y_,
     // E_ for the next solve of the same size: no allocation in steady state.
+    // Its simplicial path asks for a 4 x n workspace Y but leaves Y shaped 1 x n (CHOLMOD 3),
+    // so the next call would reallocate it: give Y back the shape it asks for (always a valid
+    // description of Y's storage, nzmax >= 4 n).
+    const std::size_t n = L_->n;
+    if (Y_ && !L_->is_super && Y_->xtype == CHOLMOD_REAL && Y_->nzmax >= 4 * n) {
+      Y_->nrow = Y_->d = 4;
+      Y_->ncol = n;
+    }
     if (!cholmod_solve2(CHOLMOD_A, L_, &B, nullptr, &X_, nullptr, &Y_, &E_, &c_) || !X_) {
       if (message) *message = "CHOLMOD: solve failed (status " + std::to_string(c_.status) + ")";
       return false;
@@ -183,6 +209,7 @@ class Cholmod final : public LinearSolver {
   void release() {
     if (L_) cholmod_free_factor(&L_, &c_);
     if (A_) cholmod_free_sparse(&A_, &c_);
+    if (S_) cholmod_free_sparse(&S_, &c_);
     if (X_) cholmod_free_dense(&X_, &c_);
     if (Y_) cholmod_free_dense(&Y_, &c_);
     if (E_) cholmod_free_dense(&E_, &c_);
@@ -225,12 +252,54 @@ class Cholmod final : public LinearSolver {
       nb_ = -1;
       return false;
     }
+    cholmod_free_sparse(&A_, &c_);  // the pattern only served the analysis
+    if (!permute(n, p, rows)) {
+      if (message) *message = "CHOLMOD: out of memory allocating the permuted matrix";
+      nb_ = -1;
+      return false;
+    }
     ++analyses_;
     return true;
   }
 
+  // S_ = the fill-reducing permutation of H as the numeric factorisation wants it: C = P H P^T
+  // upper (simplicial, stype 1) or lower (supernodal, stype -1), columns sorted, exactly
+  // what cholmod_factorize builds with two cholmod_ptranspose calls; src_ is remapped onto
+  // S_'s entries. On entry p, rows, src_ describe the upper triangle of H.
+  bool permute(int n, const std::vector<int>& p, const std::vector<int>& rows) {
+    const int* perm = static_cast<const int*>(L_->Perm);
+    std::vector<int> inv(n);
+    for (int k = 0; k < n; ++k) inv[perm ? perm[k] : k] = k;
+    const bool lower = L_->is_super;
+    const std::size_t nnz = rows.size();
+    std::vector<int> col_of(nnz), row_of(nnz), start(n + 1, 0);
+    for (int c = 0; c < n; ++c)
+      for (int k = p[c]; k < p[c + 1]; ++k) {
+        const int a = inv[rows[k]], b = inv[c];
+        col_of[k] = lower ? std::min(a, b) : std::max(a, b);
+        row_of[k] = lower ? std::max(a, b) : std::min(a, b);
+        ++start[col_of[k] + 1];
+      }
+    for (int c = 0; c < n; ++c) start[c + 1] += start[c];
+    std::vector<std::pair<int, int>> entries(nnz);  // (row, src), bucketed by column
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (std::size_t k = 0; k < nnz; ++k) entries[fill[col_of[k]]++] = {row_of[k], src_[k]};
+    for (int c = 0; c < n; ++c) std::sort(entries.begin() + start[c], entries.begin() + start[c + 1]);
+    S_ = cholmod_allocate_sparse(n, n, nnz, /*sorted=*/1, /*packed=*/1, /*stype=*/lower ? -1 : 1, CHOLMOD_REAL,
+                                 &c_);
+    if (!S_) return false;
+    std::copy(start.begin(), start.end(), static_cast<int*>(S_->p));
+    int* si = static_cast<int*>(S_->i);
+    for (std::size_t k = 0; k < nnz; ++k) {
+      si[k] = entries[k].first;
+      src_[k] = entries[k].second;
+    }
+    return true;
+  }
+
   cholmod_common c_;
-  cholmod_sparse* A_ = nullptr;
+  cholmod_sparse* A_ = nullptr;  // H's pattern for the analysis (freed after it)
+  cholmod_sparse* S_ = nullptr;  // P H P^T, the matrix factorised (see permute)
   cholmod_factor* L_ = nullptr;
   cholmod_dense *X_ = nullptr, *Y_ = nullptr, *E_ = nullptr;  // solve result and workspaces
   int nb_ = -1;

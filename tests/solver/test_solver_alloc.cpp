@@ -1,6 +1,9 @@
 // Solver::solve allocates nothing in steady state: a second solve of a freshly built problem
-// with the same structure makes no heap allocation (serial path asserted; TBB and CHOLMOD
-// reported).
+// with the same structure makes no heap allocation. Asserted for the serial path with dense
+// LDLT and with CHOLMOD (simplicial, as at this size); two threads reported (TBB takes its
+// task memory from libtbbmalloc, which the counter cannot see). CHOLMOD's supernodal path
+// (large, dense-ish problems) still allocates inside BLAS/LAPACK and OpenMP: see the
+// "[.digest]" large-problem case, which prints the count.
 //
 // What the counter sees: this executable interposes the malloc family (malloc, calloc,
 // realloc, posix_memalign, aligned_alloc, memalign, valloc) and replaces the global operator
@@ -494,13 +497,14 @@ TEST_CASE("Steady-state solve with two threads matches serial; allocations repor
   CHECK(same_state(tbb.x1, tbb.x2));
 }
 
-TEST_CASE("Steady-state solve through CHOLMOD: allocations reported", "[solver][alloc][cholmod]") {
+TEST_CASE("Steady-state solve through CHOLMOD makes no heap allocation (serial)", "[solver][alloc][cholmod]") {
   const Scenario s = make_scenario(7);
   const SteadyState r = solve_twice(s, options(1, LinearSolverType::Cholmod));
   REQUIRE(r.first.linear_solver_used == LinearSolverType::Cholmod);
   WARN("CHOLMOD, serial: warm-up " << r.warm.mallocs << " allocations, second solve " << r.steady.mallocs
                                    << " (" << r.steady.news << " operator new)");
   CHECK(r.second.symbolic_reused);
+  CHECK(r.steady.mallocs == 0);
   CHECK(same_state(r.x1, r.x2));
 }
 
@@ -521,4 +525,73 @@ TEST_CASE("Solve fingerprints", "[.digest]") {
                       r.second.final_cost, static_cast<unsigned long long>(digest(r.x1, r.first.final_cost)),
                       static_cast<unsigned long long>(digest(r.x2, r.second.final_cost)));
         }
+}
+
+// The same over a larger, randomly connected problem (CHOLMOD's supernodal path).
+TEST_CASE("Solve fingerprints, large random problem", "[.digest]") {
+  struct Rel final : ResidualBlock {  // r = R_a (v_b - v_c) - y
+    const Eigen::Matrix3d* R;
+    const Eigen::Vector3d *vb, *vc;
+    Eigen::Vector3d y;
+    int dim() const override { return 3; }
+    bool evaluate(double* r, double* J) const override {
+      const Eigen::Vector3d w = *vb - *vc;
+      Eigen::Map<Eigen::Vector3d>{r} = *R * w - y;
+      if (J) {
+        Eigen::Map<Eigen::Matrix<double, 3, 9, Eigen::RowMajor>> Jm(J);
+        Jm.leftCols<3>() = -(*R) * hat(w);
+        Jm.middleCols<3>(3) = *R;
+        Jm.rightCols<3>() = -(*R);
+      }
+      return true;
+    }
+  };
+  for (const int threads : {1, 2}) {
+    Solver solver(options(threads, LinearSolverType::Cholmod));
+    for (int rep = 0; rep < 2; ++rep) {
+    const int n = 150;
+    std::mt19937 rng(11);
+    std::normal_distribution<double> N(0.0, 1.0);
+    std::uniform_int_distribution<int> B(0, n - 1);
+    std::vector<Eigen::Matrix3d> R(n);
+    std::vector<Eigen::Vector3d> v(n);
+    for (int i = 0; i < n; ++i) {
+      R[i] = Exp(Eigen::Vector3d(N(rng), N(rng), N(rng)));
+      v[i] = 3.0 * Eigen::Vector3d(N(rng), N(rng), N(rng));
+    }
+    Problem P;
+    std::vector<BlockId> rid(n), vid(n);
+    for (int i = 0; i < n; ++i) {
+      rid[i] = P.add_rotation_block(&R[i]);
+      vid[i] = P.add_vector_block(&v[i]);
+    }
+    P.set_fixed(rid[0]);
+    P.set_fixed(vid[0]);
+    for (int k = 0; k < 6000; ++k) {
+      const int a = B(rng), b = B(rng);
+      int c = B(rng);
+      if (c == b) c = (b + 1) % n;
+      auto r = std::make_unique<Rel>();
+      r->R = &R[a];
+      r->vb = &v[b];
+      r->vc = &v[c];
+      r->y = Eigen::Vector3d(N(rng), N(rng), N(rng));
+      P.add_residual(std::move(r), {rid[a], vid[b], vid[c]}, ResidualWeight(1.0, 1.0, Loss::huber(2.0)));
+    }
+    SolverResult res;
+    const AllocCount count = count_allocations([&] { res = solver.solve(P); });
+    std::uint64_t h = 1469598103934665603ull;
+    auto add = [&](const double* x, int m) {
+      const auto* c = reinterpret_cast<const unsigned char*>(x);
+      for (std::size_t i = 0; i < m * sizeof(double); ++i) h = (h ^ c[i]) * 1099511628211ull;
+    };
+    for (int i = 0; i < n; ++i) {
+      add(R[i].data(), 9);
+      add(v[i].data(), 3);
+    }
+    std::printf("large threads %d solve %d: iterations %d accepted %d cost %.17g digest %016llx, %ld allocations\n",
+                threads, rep, res.iterations, res.accepted_steps, res.final_cost, static_cast<unsigned long long>(h),
+                count.mallocs);
+    }
+  }
 }
