@@ -60,6 +60,9 @@ struct SuiteArgs {
   std::vector<double> etas{0, 0.5, 1.25, 1.75, 2, 3, 4};
   std::string eta_scene = "tunnel";
   double gamma_max = 10.0;  // the capped-gamma variant beyond the paper (0 = not run)
+  // The LOS-noise (errors-in-variables) Doppler correction variants, beyond the paper:
+  // fixed and full with Options::doppler_los_sigma_* set (both 0 = not run).
+  double los_sigma_el_deg = 4.0, los_sigma_az_deg = 1.0;
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
@@ -166,6 +169,7 @@ struct Variant {
   double k = 1.0;
   double eta = kDefaultEta;
   double gamma_max = 0.0;  // Options::gamma_max
+  double los_el = 0.0, los_az = 0.0;  // Options::doppler_los_sigma_* [rad]
 };
 
 std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) {
@@ -178,6 +182,11 @@ std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) 
   }
   if (a.gamma_max > 0.0)
     v.push_back({"full_gmax" + k_label(a.gamma_max), Mode::kFull, 1.0, kDefaultEta, a.gamma_max});
+  if (a.los_sigma_el_deg > 0.0 || a.los_sigma_az_deg > 0.0) {
+    const double el = a.los_sigma_el_deg * M_PI / 180.0, az = a.los_sigma_az_deg * M_PI / 180.0;
+    v.push_back({"fixed_eiv", Mode::kFixed, 1.0, kDefaultEta, 0.0, el, az});
+    v.push_back({"full_eiv", Mode::kFull, 1.0, kDefaultEta, 0.0, el, az});
+  }
   if (scene == a.eta_scene) {
     for (double e : a.etas)
       if (e != kDefaultEta) v.push_back({"full_eta" + k_label(e), Mode::kFull, 1.0, e});
@@ -301,6 +310,8 @@ TaskResult run_task(const std::string& scene_name, std::uint64_t seed, const Sui
     o.radar_weight_scale = v.k;
     o.eta = v.eta;
     o.gamma_max = v.gamma_max;
+    o.doppler_los_sigma_el_rad = v.los_el;
+    o.doppler_los_sigma_az_rad = v.los_az;
     o.num_threads = 1;
     ests.push_back(std::make_unique<estimator::Estimator>(o, sim->calibration()));
     ptrs.push_back(ests.back().get());
@@ -705,6 +716,31 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   }
   js << "  ]},\n";
 
+  // ---- Table 4c: the LOS-noise correction, beyond the paper
+  js << "  \"los_correction\": {\"sigma_el_deg\": " << num(a.los_sigma_el_deg) << ", \"sigma_az_deg\": "
+     << num(a.los_sigma_az_deg) << ", \"rows\": [\n";
+  if (a.los_sigma_el_deg > 0.0 || a.los_sigma_az_deg > 0.0) {
+    md << "\n### Table 4c — errors-in-variables Doppler correction for LOS angle noise (options "
+          "`doppler_los_sigma_el_rad` / `_az_rad` = "
+       << k_label(a.los_sigma_el_deg) << " / " << k_label(a.los_sigma_az_deg)
+       << " deg, beyond the paper; default off), ATE [m], mean over seeds\n\n";
+    md << "| scene | lio | fixed | fixed, corrected | full | full, corrected | corrected full / lio |\n"
+          "|---|---|---|---|---|---|---|\n";
+    for (std::size_t si = 0; si < scenes.size(); ++si) {
+      const auto& sc = scenes[si];
+      const Agg lio = R.agg(sc, "lio"), fx = R.agg(sc, "fixed"), fxc = R.agg(sc, "fixed_eiv"),
+                full = R.agg(sc, "full"), fc = R.agg(sc, "full_eiv");
+      md << "| " << sc << " | " << sig3(lio.ate) << mark(lio) << " | " << sig3(fx.ate) << mark(fx)
+         << " | " << sig3(fxc.ate) << mark(fxc) << " | " << sig3(full.ate) << mark(full) << " | "
+         << sig3(fc.ate) << mark(fc) << " | " << fixed(fc.ate / lio.ate, 3) << " |\n";
+      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
+         << ", \"fixed_corrected_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
+         << ", \"full_corrected_ate_m\": " << num(fc.ate) << ", \"full_corrected_rte_m_per_m\": "
+         << num(fc.rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
+    }
+  }
+  js << "  ]},\n";
+
   // ---- Table 5
   md << "\n### Table 5 — runtime per stage (`full`, ms per scan, median / p99 over post-start-up scans)\n\n";
   md << "CPU: " << cpu << ", " << hw << " hardware threads; one solver thread; 20k raw LiDAR "
@@ -960,6 +996,14 @@ void add_bench_suite_command(CLI::App& app) {
   cmd->add_option("--gamma-max", a->gamma_max,
                   "also run full with gamma_applied capped at this (option beyond the paper; 0 = skip)")
       ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--los-sigma-el-deg", a->los_sigma_el_deg,
+                  "also run fixed and full with the LOS-noise Doppler correction (elevation sigma; "
+                  "beyond the paper; 0 and --los-sigma-az-deg 0 = skip)")
+      ->check(CLI::Range(0.0, 20.0))
+      ->capture_default_str();
+  cmd->add_option("--los-sigma-az-deg", a->los_sigma_az_deg, "azimuth sigma of that correction")
+      ->check(CLI::Range(0.0, 20.0))
       ->capture_default_str();
   cmd->add_option("--eta-scene", a->eta_scene, "scene of the eta table")->capture_default_str();
   cmd->add_option("--commit", a->commit,
