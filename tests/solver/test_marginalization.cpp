@@ -82,6 +82,20 @@ void add_residuals(LinearWorld& w, Problem* P, const std::vector<char>* skip_tou
   }
 }
 
+/// r = Log(Ra^T Rb) - (0.1, 0.1, 0.1) on two rotation blocks.
+void add_relative_rotation(Problem* P, const Eigen::Matrix3d* Ra, const Eigen::Matrix3d* Rb, BlockId a, BlockId b) {
+  P->add_residual(3, {a, b}, [Ra, Rb](double* r, double* J) {
+    const Eigen::Vector3d d = trail::so3::Log(Ra->transpose() * *Rb);
+    Eigen::Map<Eigen::Vector3d>{r} = d - Eigen::Vector3d(0.1, 0.1, 0.1);
+    if (J) {
+      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
+      Jm.leftCols<3>() = -trail::so3::JlInv(d);
+      Jm.rightCols<3>() = trail::so3::JrInv(d);
+    }
+    return true;
+  });
+}
+
 }  // namespace
 
 TEST_CASE("Marginalisation is exact in the linear case", "[solver][marginalization]") {
@@ -180,16 +194,7 @@ TEST_CASE("Prior residual: r(x0) = r0, J^T J = H*, rotation difference is boxmin
   Problem P;
   const BlockId a = P.add_rotation_block(&Ra), b = P.add_rotation_block(&Rb), c = P.add_vector_block(&v);
   // Residuals coupling all three: r = Log(Ra^T Rb) - m, r = Ra^T v - y, prior-ish on Ra.
-  P.add_residual(3, {a, b}, [&](double* r, double* J) {
-    const Eigen::Vector3d d = trail::so3::Log(Ra.transpose() * Rb);
-    Eigen::Map<Eigen::Vector3d>{r} = d - Eigen::Vector3d(0.1, 0.1, 0.1);
-    if (J) {
-      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
-      Jm.leftCols<3>() = -trail::so3::JlInv(d);
-      Jm.rightCols<3>() = trail::so3::JrInv(d);
-    }
-    return true;
-  });
+  add_relative_rotation(&P, &Ra, &Rb, a, b);
   P.add_residual(3, {a, c}, [&](double* r, double* J) {
     Eigen::Map<Eigen::Vector3d>{r} = Ra.transpose() * v - Eigen::Vector3d(1, 1, 1);
     if (J) {
@@ -245,16 +250,7 @@ TEST_CASE("Marginalisation from the solver's final linearization equals its own 
   Eigen::Vector3d v(1, 2, 3);
   Problem P;
   const BlockId a = P.add_rotation_block(&Ra), b = P.add_rotation_block(&Rb), c = P.add_vector_block(&v);
-  P.add_residual(3, {a, b}, [&](double* r, double* J) {
-    const Eigen::Vector3d d = trail::so3::Log(Ra.transpose() * Rb);
-    Eigen::Map<Eigen::Vector3d>{r} = d - Eigen::Vector3d(0.1, 0.1, 0.1);
-    if (J) {
-      Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>> Jm(J);
-      Jm.leftCols<3>() = -trail::so3::JlInv(d);
-      Jm.rightCols<3>() = trail::so3::JrInv(d);
-    }
-    return true;
-  });
+  add_relative_rotation(&P, &Ra, &Rb, a, b);
   // A run of one-dimensional residuals under a robust loss, like the LiDAR points.
   for (int k = 0; k < 20; ++k) {
     const Eigen::Vector3d n = Eigen::Vector3d(std::cos(k), std::sin(0.7 * k), 0.5).normalized();
