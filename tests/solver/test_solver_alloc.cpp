@@ -30,6 +30,7 @@
 
 #include "solver/solver.hpp"
 #include "spline/so3.hpp"
+#include "test_residuals.hpp"
 
 extern "C" {
 void* __libc_malloc(std::size_t size);
@@ -529,23 +530,7 @@ TEST_CASE("Solve fingerprints", "[.digest]") {
 
 // The same over a larger, randomly connected problem (CHOLMOD's supernodal path).
 TEST_CASE("Solve fingerprints, large random problem", "[.digest]") {
-  struct Rel final : ResidualBlock {  // r = R_a (v_b - v_c) - y
-    const Eigen::Matrix3d* R;
-    const Eigen::Vector3d *vb, *vc;
-    Eigen::Vector3d y;
-    int dim() const override { return 3; }
-    bool evaluate(double* r, double* J) const override {
-      const Eigen::Vector3d w = *vb - *vc;
-      Eigen::Map<Eigen::Vector3d>{r} = *R * w - y;
-      if (J) {
-        Eigen::Map<Eigen::Matrix<double, 3, 9, Eigen::RowMajor>> Jm(J);
-        Jm.leftCols<3>() = -(*R) * hat(w);
-        Jm.middleCols<3>(3) = *R;
-        Jm.rightCols<3>() = -(*R);
-      }
-      return true;
-    }
-  };
+
   for (const int threads : {1, 2}) {
     Solver solver(options(threads, LinearSolverType::Cholmod));
     for (int rep = 0; rep < 2; ++rep) {
@@ -571,12 +556,8 @@ TEST_CASE("Solve fingerprints, large random problem", "[.digest]") {
       const int a = B(rng), b = B(rng);
       int c = B(rng);
       if (c == b) c = (b + 1) % n;
-      auto r = std::make_unique<Rel>();
-      r->R = &R[a];
-      r->vb = &v[b];
-      r->vc = &v[c];
-      r->y = Eigen::Vector3d(N(rng), N(rng), N(rng));
-      P.add_residual(std::move(r), {rid[a], vid[b], vid[c]}, ResidualWeight(1.0, 1.0, Loss::huber(2.0)));
+      const Eigen::Vector3d y(N(rng), N(rng), N(rng));
+      P.add_residual(std::make_unique<testing::RelResidual>(&R[a], &v[b], &v[c], y), {rid[a], vid[b], vid[c]}, ResidualWeight(1.0, 1.0, Loss::huber(2.0)));
     }
     SolverResult res;
     const AllocCount count = count_allocations([&] { res = solver.solve(P); });
