@@ -167,16 +167,17 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
     const auto& blocks = problem.residual_blocks(i);
     const int dim = problem.residual_dim(i);
     const int cols = 3 * static_cast<int>(blocks.size());
+    // The residual and Jacobian: views into the solver's evaluation, or evaluated here.
     double W = 0.0;
+    const double* rp = nullptr;
+    const double* Jp = nullptr;
     if (lin) {
       if (!lin->ok[i]) {
         ++res.num_failed;
         continue;
       }
-      const double* ri = lin->r + lin->r_offset[i];
-      const double* Ji = lin->J + lin->J_offset[i];
-      r.assign(ri, ri + dim);
-      J.assign(Ji, Ji + static_cast<std::size_t>(dim) * cols);
+      rp = lin->r + lin->r_offset[i];
+      Jp = lin->J + lin->J_offset[i];
       W = lin->w[i];
     } else {
       r.assign(dim, 0.0);
@@ -185,15 +186,17 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
         ++res.num_failed;
         continue;
       }
-      const Eigen::Map<const Eigen::VectorXd> rv(r.data(), dim);
-      if (!std::isfinite(rv.squaredNorm())) {
+      const double sq = Eigen::Map<const Eigen::VectorXd>(r.data(), dim).squaredNorm();
+      if (!std::isfinite(sq)) {
         ++res.num_failed;
         continue;
       }
       double cost;
-      apply_weight(problem.weight(i), rv.squaredNorm(), &cost, &W);
+      apply_weight(problem.weight(i), sq, &cost, &W);
+      rp = r.data();
+      Jp = J.data();
     }
-    const Eigen::Map<const Eigen::VectorXd> rv(r.data(), dim);
+    const Eigen::Map<const Eigen::VectorXd> rv(rp, dim);
     ++res.num_residuals_used;
     if (dim == 1) {  // join the run of one-dimensional residuals on this block list
       if (run.blocks == nullptr || *run.blocks != blocks) {
@@ -201,12 +204,12 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
         run.blocks = &blocks;
         run.cols = cols;
       }
-      run.J.insert(run.J.end(), J.begin(), J.end());
-      for (int c = 0; c < cols; ++c) run.WJ.push_back(W * J[std::size_t(c)]);
-      run.r.push_back(r[0]);
+      run.J.insert(run.J.end(), Jp, Jp + cols);
+      for (int c = 0; c < cols; ++c) run.WJ.push_back(W * Jp[c]);
+      run.r.push_back(rp[0]);
       continue;
     }
-    const Eigen::Map<const RowMat> Jm(J.data(), dim, cols);
+    const Eigen::Map<const RowMat> Jm(Jp, dim, cols);
     JtJ.noalias() = W * Jm.transpose() * Jm;
     Jtr.noalias() = W * Jm.transpose() * rv;
     scatter(blocks, JtJ, Jtr);
