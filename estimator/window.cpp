@@ -440,14 +440,12 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     // Only the normals' support points are deskewed: the uniform stride estimateScanNormals
     // would take of the whole set (an identity stride on this subset).
     const std::size_t n_base = base.size();
-    const std::size_t n_sup = opt.max_normal_support > 0 && n_base > std::size_t(opt.max_normal_support)
-                                  ? std::size_t(opt.max_normal_support)
-                                  : n_base;
+    const std::size_t n_sup = frontend::capCount(n_base, std::size_t(opt.max_normal_support));
     std::vector<Eigen::Vector3f> p_Lb;
     p_Lb.reserve(n_sup);
     const PoseTable ri_poses(*traj, t_a, t_b);
     for (std::size_t i = 0; i < n_sup; ++i) {
-      const auto& pt = base[i * n_base / n_sup];
+      const auto& pt = base[frontend::capIndex(i, n_base, n_sup)];
       const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
       p_Lb.push_back((T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t)).cast<float>());
     }
@@ -469,10 +467,10 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     // One point per residual voxel, then capPoints' uniform stride.
     const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
     const std::size_t n_sel = sel.size();
-    const std::size_t n_res = std::min(n_sel, std::size_t(opt.max_plane_residuals));
+    const std::size_t n_res = frontend::capCount(n_sel, std::size_t(opt.max_plane_residuals));
     plane_pts.reserve(n_res);
     for (std::size_t i = 0; i < n_res; ++i) {
-      const auto& pt = base[sel[n_res == n_sel ? i : i * n_sel / n_res]];
+      const auto& pt = base[sel[frontend::capIndex(i, n_sel, n_res)]];
       plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
     }
     // Time order: the residuals of one spline segment become consecutive, which the solver's

@@ -37,17 +37,16 @@ ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const N
   ScanNormals out;
   std::vector<Eigen::Vector3f> finite;
   finite.reserve(p_L.size());
-  const std::size_t stride_n =
-      options.max_support_points > 0 && p_L.size() > options.max_support_points ? options.max_support_points : p_L.size();
+  const std::size_t stride_n = capCount(p_L.size(), options.max_support_points);
   for (std::size_t i = 0; i < stride_n; ++i) {
-    const auto& p = p_L[i * p_L.size() / stride_n];
+    const auto& p = p_L[capIndex(i, p_L.size(), stride_n)];
     if (p.allFinite()) finite.push_back(p);
   }
   if (finite.size() < options.k) return out;
   std::vector<std::size_t> samples = voxelSelect(finite, options.sample_voxel_m);
-  if (options.max_samples > 0 && samples.size() > options.max_samples) {
-    std::vector<std::size_t> kept(options.max_samples);
-    for (std::size_t i = 0; i < kept.size(); ++i) kept[i] = samples[i * samples.size() / kept.size()];
+  if (const std::size_t m = capCount(samples.size(), options.max_samples); m < samples.size()) {
+    std::vector<std::size_t> kept(m);
+    for (std::size_t i = 0; i < m; ++i) kept[i] = samples[capIndex(i, samples.size(), m)];
     samples.swap(kept);
   }
   // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same

@@ -23,15 +23,29 @@ bool PreprocessOptions::isValid(std::string* why) const {
 
 namespace {
 
+/// Points with finite coordinates, a range in [min, max] and (span given) t in [t_min, t_max),
+/// in order; *stats counts the others.
+struct TimeSpan {
+  double t_min, t_max;
+};
 void cropInto(const std::vector<sensors::LidarPoint>& points, double min_range_m, double max_range_m,
-              std::vector<sensors::LidarPoint>* out) {
+              const TimeSpan* span, std::vector<sensors::LidarPoint>* out, PreprocessStats* stats) {
+  *stats = {};
   out->clear();
   out->reserve(points.size());
   const double lo2 = min_range_m * min_range_m, hi2 = max_range_m * max_range_m;
   for (const auto& pt : points) {
-    if (!pt.p_L.allFinite()) continue;
-    const double r2 = pt.p_L.cast<double>().squaredNorm();
-    if (r2 >= lo2 && r2 <= hi2) out->push_back(pt);
+    if (span && !(pt.t >= span->t_min && pt.t < span->t_max)) {
+      ++stats->outside_time;
+    } else if (!pt.p_L.allFinite()) {
+      ++stats->non_finite;
+    } else {
+      const double r2 = pt.p_L.cast<double>().squaredNorm();
+      if (r2 >= lo2 && r2 <= hi2)
+        out->push_back(pt);
+      else
+        ++stats->outside_range;
+    }
   }
 }
 
@@ -44,7 +58,8 @@ inline const Eigen::Vector3f& position(const sensors::LidarPoint& p) { return p.
 std::vector<sensors::LidarPoint> cropRange(const std::vector<sensors::LidarPoint>& points,
                                            double min_range_m, double max_range_m) {
   std::vector<sensors::LidarPoint> out;
-  cropInto(points, min_range_m, max_range_m, &out);
+  PreprocessStats stats;
+  cropInto(points, min_range_m, max_range_m, nullptr, &out, &stats);
   return out;
 }
 
@@ -162,11 +177,11 @@ std::vector<Eigen::Vector3d> voxelDownsample(const std::vector<Eigen::Vector3d>&
 
 std::vector<sensors::LidarPoint> capPoints(const std::vector<sensors::LidarPoint>& points,
                                            std::size_t max_points) {
-  if (max_points == 0 || points.size() <= max_points) return points;
+  const std::size_t n = points.size(), m = capCount(n, max_points);
+  if (m == n) return points;
   std::vector<sensors::LidarPoint> out;
-  out.reserve(max_points);
-  // Evenly spaced indices floor(i * n / m): deterministic and spread over the whole scan.
-  for (std::size_t i = 0; i < max_points; ++i) out.push_back(points[i * points.size() / max_points]);
+  out.reserve(m);
+  for (std::size_t i = 0; i < m; ++i) out.push_back(points[capIndex(i, n, m)]);
   return out;
 }
 
@@ -177,31 +192,13 @@ std::vector<sensors::LidarPoint> preprocess(const std::vector<sensors::LidarPoin
 
 const std::vector<sensors::LidarPoint>& ScanPreprocessor::run(const std::vector<sensors::LidarPoint>& points,
                                                               const PreprocessOptions& options) {
-  stats_ = {};
-  cropped_.clear();
-  cropped_.reserve(points.size());
-  const double lo2 = options.min_range_m * options.min_range_m;
-  const double hi2 = options.max_range_m * options.max_range_m;
-  for (const auto& pt : points) {
-    if (!(pt.t >= options.t_min && pt.t < options.t_max)) {
-      ++stats_.outside_time;
-    } else if (!pt.p_L.allFinite()) {
-      ++stats_.non_finite;
-    } else {
-      const double r2 = pt.p_L.cast<double>().squaredNorm();
-      if (r2 >= lo2 && r2 <= hi2)
-        cropped_.push_back(pt);
-      else
-        ++stats_.outside_range;
-    }
-  }
+  const TimeSpan span{options.t_min, options.t_max};
+  cropInto(points, options.min_range_m, options.max_range_m, &span, &cropped_, &stats_);
   const auto& idx = voxel_.select(cropped_, options.voxel_m);
-  // capPoints' uniform stride over the selection.
-  const std::size_t n = idx.size();
-  const std::size_t m = options.max_points == 0 || n <= options.max_points ? n : options.max_points;
+  const std::size_t n = idx.size(), m = capCount(n, options.max_points);
   out_.clear();
   out_.reserve(m);
-  for (std::size_t i = 0; i < m; ++i) out_.push_back(cropped_[idx[m == n ? i : i * n / m]]);
+  for (std::size_t i = 0; i < m; ++i) out_.push_back(cropped_[idx[capIndex(i, n, m)]]);
   return out_;
 }
 

@@ -40,6 +40,14 @@ std::vector<sensors::LidarPoint> voxelDownsample(const std::vector<sensors::Lida
 std::vector<Eigen::Vector3d> voxelDownsample(const std::vector<Eigen::Vector3d>& points,
                                              double voxel_m);
 
+/// The uniform stride of capPoints, for callers that cap an index list or a subset in place:
+/// capCount(n, max) items are kept (max == 0: all), the i-th being item capIndex(i, n, m) =
+/// floor(i n / m) — deterministic and spread over the whole input.
+inline std::size_t capCount(std::size_t n, std::size_t max_points) {
+  return max_points == 0 || n <= max_points ? n : max_points;
+}
+inline std::size_t capIndex(std::size_t i, std::size_t n, std::size_t m) { return i * n / m; }
+
 /// Deterministic uniform-stride selection of at most max_points points (0 = keep all).
 std::vector<sensors::LidarPoint> capPoints(const std::vector<sensors::LidarPoint>& points,
                                            std::size_t max_points);
