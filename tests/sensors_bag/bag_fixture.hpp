@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "sensors/bag/bag_writer.hpp"
 #include "sensors/bag/cloud.hpp"
 #include "sensors/bag/messages.hpp"
@@ -124,8 +126,25 @@ class FixtureBag {
   std::uint32_t seq_ = 0;
 };
 
+/// Fixture files of this process, removed when it exits.
+struct FixtureFiles {
+  std::vector<std::string> paths;
+  ~FixtureFiles() {
+    std::error_code ec;
+    for (const auto& p : paths) std::filesystem::remove_all(p, ec);
+  }
+};
+inline FixtureFiles& fixture_files() {
+  static FixtureFiles files;
+  return files;
+}
+
+/// A fixture file name unique to this process: ctest runs the test cases of one executable
+/// as parallel processes in the same directory, and several cases write the same fixture.
 inline std::string bag_path(const std::string& stem, Encoding enc) {
-  return stem + (enc == Encoding::kRos1 ? ".bag" : ".db3");
+  std::string path = stem + "." + std::to_string(::getpid()) + (enc == Encoding::kRos1 ? ".bag" : ".db3");
+  fixture_files().paths.push_back(path);
+  return path;
 }
 
 }  // namespace trail::sensors::bag::testing
