@@ -8,8 +8,8 @@
 // are recorded in the diagnostics.
 //
 // Thread-safety: an Estimator is not thread-safe; feed and read it from one thread (or guard
-// it). Separate Estimator objects share nothing. The solver may use Options::num_threads
-// worker threads internally.
+// it). Separate Estimator objects share nothing. Internally a window may use up to
+// Options::num_threads TBB worker threads (an arena per Estimator).
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -58,6 +58,11 @@ struct ScanDiagnostics {
   // joint solves and the marginalisation.
   double ms_ri_init = 0.0, ms_reweight = 0.0, ms_optimisation = 0.0, ms_mapping = 0.0,
          ms_total = 0.0;
+  // Parts of `optimisation` [ms], for profiling: the preprocessing's own time (it runs beside
+  // RI initialisation when num_threads > 1, so only the part RI did not hide is counted in
+  // `optimisation`), the scan-to-map association (all rounds), the joint solves (problem
+  // build included) and the marginalisation.
+  double ms_preprocess = 0.0, ms_association = 0.0, ms_joint_solve = 0.0, ms_marginalisation = 0.0;
 };
 
 /// One solver iteration, for `run --profile`.

@@ -85,6 +85,8 @@ struct Estimator::Impl {
   // on every call); contents are meaningless outside run_window.
   frontend::ScanPreprocessor preprocessor;
   frontend::VoxelSelector residual_selector;
+  frontend::ScanNormalEstimator normal_estimator;
+  WorkerArena workers;  ///< Options::num_threads: preprocessing beside RI init, normals
   std::mt19937_64 rng{0x7a11u};
   /// Doppler sign check (DESIGN.md 8 / issue: radar alone cannot tell the sign): its own
   /// random stream, so that the check never changes the filter's RANSAC draws.
@@ -109,7 +111,7 @@ struct Estimator::Impl {
   std::vector<std::string> notes;
 
   Impl(const Options& o, const sensors::Calibration& c)
-      : opt(o), calib(c), map(map_options(o)), solver(solver_options(o, 1)) {
+      : opt(o), calib(c), map(map_options(o)), solver(solver_options(o, 1)), workers(o.num_threads) {
     T_I_L.R = c.T_I_L.R;
     T_I_L.t = c.T_I_L.t;
     T_I_R.R = c.T_I_R.R;

@@ -84,8 +84,9 @@ struct Options {
   /// same ATE on every scene (measured in the notes of issue 5), ~1.5 ms less per scan.
   double relative_cost_tolerance = 1e-4;
   double step_tolerance = 1e-6;
-  /// Threads for the solver's evaluation/assembly and the plane association (1 = the serial
-  /// path). Any count gives the same trajectory bit for bit (tests/estimator/test_determinism).
+  /// Threads for the solver's evaluation/assembly, the plane association and the scan
+  /// normals; with more than one, LiDAR preprocessing runs beside RI initialisation (1 = the
+  /// serial path). Any count gives the same trajectory bit for bit (tests/estimator/test_determinism).
   int num_threads = 2;
 
   // --- start-up ----------------------------------------------------------------------

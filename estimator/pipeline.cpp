@@ -155,7 +155,8 @@ bool write_diagnostics_csv(const std::string& path, const std::vector<ScanResult
        "gamma_applied,coverage_ok,cond_M,radar_frames,radar_points,radar_inliers,"
        "radar_dropped_late,radar_ransac,lidar_points,lidar_dropped_overlap,alpha_min,"
        "alpha_mean,alpha_max,prior_pos_info_trace,plane_matches,association_rounds,iterations,final_cost,"
-       "ri_init_ms,reweight_ms,optimisation_ms,mapping_ms,total_ms,"
+       "ri_init_ms,reweight_ms,optimisation_ms,mapping_ms,total_ms,preprocess_ms,association_ms,"
+       "joint_solve_ms,marginalisation_ms,"
        "px,py,pz,vx,vy,vz,bgx,bgy,bgz,bax,bay,baz,message\n";
   f << std::setprecision(9);
   for (const auto& r : results) {
@@ -173,7 +174,8 @@ bool write_diagnostics_csv(const std::string& path, const std::vector<ScanResult
       << d.lidar_dropped_overlap << ',' << d.alpha_min << ',' << d.alpha_mean << ','
       << d.alpha_max << ',' << d.prior_pos_info_trace << ',' << d.plane_matches << ','
       << d.association_rounds << ',' << d.iterations << ',' << d.final_cost << ',' << d.ms_ri_init << ',' << d.ms_reweight
-      << ',' << d.ms_optimisation << ',' << d.ms_mapping << ',' << d.ms_total << ','
+      << ',' << d.ms_optimisation << ',' << d.ms_mapping << ',' << d.ms_total << ',' << d.ms_preprocess << ','
+      << d.ms_association << ',' << d.ms_joint_solve << ',' << d.ms_marginalisation << ','
       << r.T_W_I.t.x() << ',' << r.T_W_I.t.y() << ',' << r.T_W_I.t.z() << ',' << r.v_W.x() << ','
       << r.v_W.y() << ',' << r.v_W.z() << ',' << r.b_g.x() << ',' << r.b_g.y() << ','
       << r.b_g.z() << ',' << r.b_a.x() << ',' << r.b_a.y() << ',' << r.b_a.z() << ",\"" << msg

@@ -399,32 +399,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     }
   };
 
-  // 3. RI initialisation: IMU + Doppler (nominal w_R) + prior.
-  const auto t_ri = Clock::now();
-  bool ok = true;
-  {
-    solver::Problem P;
-    add_base(P, nullptr);
-    const auto r = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id,
-                         "ri_init");
-    diag.iterations += r.iterations;
-    diag.final_cost = r.final_cost;
-    if (!r.usable()) {
-      ok = false;
-      diag.message = std::string("RI initialisation: ") + r.message;
-    }
-  }
-  diag.ms_ri_init = ms_since(t_ri);
-
-  // 4. Degeneracy diagnosis on the scan deskewed with the RI spline, at t_b, LiDAR frame.
-  // LiDAR preprocessing is optimisation time (the paper's accounting); the normals, the
-  // diagnosis and the weights are reweighting time.
-  const auto t_pre = Clock::now();
-  double ms_rw_normals = 0.0;
+  // LiDAR preprocessing (crop to the window's half-open span, voxel filter, residual
+  // selection) needs no spline, so it runs on a worker while RI initialisation solves.
   std::vector<PlanePoint> plane_pts;   // residual candidates
   std::vector<PlanePoint> map_pts;     // map update set
-  frontend::Degeneracy deg;
-  if (scan) {
+  const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
+  auto preprocess_scan = [&] {
+    if (!scan) return;
+    const auto t_pp = Clock::now();
     frontend::PreprocessOptions po;
     po.min_range_m = opt.min_range_m;
     po.max_range_m = opt.max_range_m;
@@ -432,6 +414,53 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     po.t_min = t_a;  // the window's half-open span
     po.t_max = t_b;
     const std::vector<sensors::LidarPoint>& base = preprocessor.run(scan->points, po);
+    base_ptr = &base;
+    map_pts.reserve(base.size());
+    for (const auto& pt : base) map_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    // One point per residual voxel, then capPoints' uniform stride.
+    const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
+    const std::size_t n_sel = sel.size();
+    const std::size_t n_res = frontend::capCount(n_sel, std::size_t(opt.max_plane_residuals));
+    plane_pts.reserve(n_res);
+    for (std::size_t i = 0; i < n_res; ++i) {
+      const auto& pt = base[sel[frontend::capIndex(i, n_sel, n_res)]];
+      plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    }
+    // Time order: the residuals of one spline segment become consecutive, which the solver's
+    // assembly sums as one run.
+    std::stable_sort(plane_pts.begin(), plane_pts.end(),
+                     [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
+    diag.ms_preprocess = ms_since(t_pp);
+  };
+
+  // 3. RI initialisation: IMU + Doppler (nominal w_R) + prior.
+  const auto t_ri = Clock::now();
+  bool ok = true;
+  solver::SolverResult ri_result;
+  workers.run_pair(preprocess_scan, [&] {
+    solver::Problem P;
+    add_base(P, nullptr);
+    ri_result = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id, "ri_init");
+    diag.ms_ri_init = ms_since(t_ri);
+  });
+  // Preprocessing time that RI initialisation did not hide is optimisation time below (the
+  // paper's accounting puts LiDAR preprocessing there).
+  const double ms_prep_extra = ms_since(t_ri) - diag.ms_ri_init;
+  diag.iterations += ri_result.iterations;
+  diag.final_cost = ri_result.final_cost;
+  if (!ri_result.usable()) {
+    ok = false;
+    diag.message = std::string("RI initialisation: ") + ri_result.message;
+  }
+
+  // 4. Degeneracy diagnosis on the scan deskewed with the RI spline, at t_b, LiDAR frame.
+  // LiDAR preprocessing is optimisation time (the paper's accounting); the normals, the
+  // diagnosis and the weights are reweighting time.
+  const auto t_pre = Clock::now();
+  double ms_rw_normals = 0.0;
+  frontend::Degeneracy deg;
+  if (scan) {
+    const std::vector<sensors::LidarPoint>& base = *base_ptr;
     diag.lidar_dropped_overlap +=
         int(preprocessor.stats().outside_time + preprocessor.stats().non_finite);
     diag.lidar_points = int(base.size());
@@ -449,14 +478,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
       p_Lb.push_back((T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t)).cast<float>());
     }
-    map_pts.reserve(n_base);
-    for (const auto& pt : base) map_pts.push_back({pt.t, pt.p_L.cast<double>()});
     const auto t_n = Clock::now();
     frontend::NormalOptions no;
     no.sample_voxel_m = opt.normal_voxel_m;
     no.max_samples = std::size_t(opt.max_normal_samples);
     no.max_support_points = std::size_t(opt.max_normal_support);
-    const frontend::ScanNormals normals = frontend::estimateScanNormals(p_Lb, no);
+    const frontend::ScanNormals* normals_ptr = nullptr;
+    workers.execute([&] { normals_ptr = &normal_estimator.run(p_Lb, no, workers.threads()); });
+    const frontend::ScanNormals& normals = *normals_ptr;
     frontend::DegeneracyOptions dopt;
     dopt.tau = opt.tau;
     dopt.sphericity_floor = opt.sphericity_floor;
@@ -464,19 +493,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
     diag.normals = int(deg.num_normals);
     ms_rw_normals = ms_since(t_n);
-    // One point per residual voxel, then capPoints' uniform stride.
-    const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
-    const std::size_t n_sel = sel.size();
-    const std::size_t n_res = frontend::capCount(n_sel, std::size_t(opt.max_plane_residuals));
-    plane_pts.reserve(n_res);
-    for (std::size_t i = 0; i < n_res; ++i) {
-      const auto& pt = base[sel[frontend::capIndex(i, n_sel, n_res)]];
-      plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
-    }
-    // Time order: the residuals of one spline segment become consecutive, which the solver's
-    // assembly sums as one run.
-    std::stable_sort(plane_pts.begin(), plane_pts.end(),
-                     [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
   }
   diag.d = deg.d;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
@@ -533,6 +549,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   };
   for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
     bool changed = round == 0;
+    const auto t_as = Clock::now();
     if (lidar_possible) {
       const PoseTable poses(*traj, t_a, t_b);
       x_W.resize(plane_pts.size());
@@ -568,16 +585,19 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       if (good != good_prev) changed = true;
       good_prev = good;
     }
+    diag.ms_association += ms_since(t_as);
     if (!changed) break;  // the previous round's problem, already solved
     const int round_matches =
         lidar_possible && int(good.size()) >= opt.min_plane_matches ? int(good.size()) : 0;
     const bool has_work = round_matches > 0 || radar_on || round == 0;
     if (!has_work) break;  // `last` and `matches` stay those of the previous round
+    const auto t_js = Clock::now();
     auto P = std::make_unique<solver::Problem>();
     add_base(*P, &dscale);
     if (round_matches > 0) add_lidar(*P, good);
     const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
                          "joint/" + std::to_string(round));
+    diag.ms_joint_solve += ms_since(t_js);
     diag.iterations += r.iterations;
     diag.final_cost = r.final_cost;
     if (!r.usable()) {
@@ -631,6 +651,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
   // The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
   // problem is marginalised, so no block can linger in the prior unidentified.
+  const auto t_marg = Clock::now();
   {
     const int i_lo = std::max(0, s_a - 4);
     auto classify = [&](const double* d, BlockTag* tag) {
@@ -668,7 +689,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
                       mr.message);
     }
   }
-  diag.ms_optimisation = ms_since(t_opt) + (ms_pre_all - diag.ms_reweight);
+  diag.ms_marginalisation = ms_since(t_marg);
+  diag.ms_optimisation = ms_since(t_opt) + (ms_pre_all - diag.ms_reweight) + ms_prep_extra;
 
   // 9. Map update with the deskewed scan; emit the pose at t_b.
   const auto t_map = Clock::now();

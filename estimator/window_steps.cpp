@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
+
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include "frontend/radar_filter.hpp"
 #include "spline/so3.hpp"
@@ -118,6 +122,40 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
     out.push_back(x);
   }
   return out;
+}
+
+struct WorkerArena::Impl {
+  explicit Impl(int threads) : arena(threads) {}
+  tbb::task_arena arena;
+};
+
+WorkerArena::WorkerArena(int threads)
+    : threads_(std::max(1, threads)), impl_(threads_ > 1 ? std::make_unique<Impl>(threads_) : nullptr) {}
+WorkerArena::~WorkerArena() = default;
+
+void WorkerArena::execute(const std::function<void()>& f) {
+  if (!impl_) return f();
+  impl_->arena.execute(f);
+}
+
+void WorkerArena::run_pair(const std::function<void()>& background, const std::function<void()>& foreground) {
+  if (!impl_) {
+    background();
+    foreground();
+    return;
+  }
+  impl_->arena.execute([&] {
+    tbb::task_group group;
+    group.run(background);
+    std::exception_ptr error;
+    try {
+      foreground();
+    } catch (...) {
+      error = std::current_exception();
+    }
+    group.wait();  // rethrows the background's exception
+    if (error) std::rethrow_exception(error);
+  });
 }
 
 PoseTable::PoseTable(const spline::SplitSpline& traj, double t0, double t1, double step_s) {

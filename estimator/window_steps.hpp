@@ -1,6 +1,8 @@
 #pragma once
 // Free functions for the steps of a window (internal to trail_estimator).
 #include <deque>
+#include <functional>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -70,6 +72,26 @@ inline Eigen::Vector3d lidar_point_world(const spline::SplitSpline& traj, double
 /// transforms thousands of LiDAR points with a few dozen spline evaluations. With a 2 ms step
 /// the interpolation error is ~step^2/8 |a| + (step |omega|)^2 / 2 * |x|, micrometres at
 /// walking speed (tests/estimator/test_window_steps.cpp). Times outside [t0, t1] clamp.
+/// The estimator's worker threads: a TBB task arena of Options::num_threads (opaque, so TBB
+/// stays out of the headers). Parallel loops run inside execute() use at most threads().
+class WorkerArena {
+ public:
+  explicit WorkerArena(int threads);
+  ~WorkerArena();
+  WorkerArena(const WorkerArena&) = delete;
+  WorkerArena& operator=(const WorkerArena&) = delete;
+  int threads() const { return threads_; }
+  void execute(const std::function<void()>& f);
+  /// background and foreground at the same time when threads() > 1 (else background first),
+  /// returning once both are done; an exception from either is rethrown after both finished.
+  void run_pair(const std::function<void()>& background, const std::function<void()>& foreground);
+
+ private:
+  struct Impl;
+  int threads_ = 1;
+  std::unique_ptr<Impl> impl_;
+};
+
 class PoseTable {
  public:
   PoseTable(const spline::SplitSpline& traj, double t0, double t1, double step_s = 0.002);

@@ -11,4 +11,4 @@ trail_add_library(trail_frontend
     radar_filter.cpp
     local_map.cpp
   DEPS Eigen3::Eigen
-  PRIVATE_DEPS nanoflann::nanoflann Threads::Threads)
+  PRIVATE_DEPS nanoflann::nanoflann TBB::tbb Threads::Threads)

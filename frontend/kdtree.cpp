@@ -65,9 +65,9 @@ struct GridKnn3f::Impl {
   float max_d2 = 1.0f;
 
   std::uint64_t key(const Eigen::Vector3f& p, int dx = 0, int dy = 0, int dz = 0) const {
-    return detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)) + dx,
-                             static_cast<std::int64_t>(std::floor(p.y() * inv)) + dy,
-                             static_cast<std::int64_t>(std::floor(p.z() * inv)) + dz);
+    return detail::packVoxel(detail::floorToInt(p.x() * inv) + dx,
+                             detail::floorToInt(p.y() * inv) + dy,
+                             detail::floorToInt(p.z() * inv) + dz);
   }
 };
 
@@ -128,25 +128,54 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   std::array<std::pair<float, std::uint32_t>, kMax + 1> buf;
   k = std::min(k, kMax);
   std::size_t nb = 0;
-  for (int dx = -1; dx <= 1; ++dx)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dz = -1; dz <= 1; ++dz) {
-        const std::uint32_t c = I.index.find(I.key(query, dx, dy, dz));
-        if (c == detail::FlatKeyIndex::kNone) continue;
-        for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
-          const float d2 = (I.pts[j] - query).squaredNorm();
-          if (d2 > I.max_d2) continue;
-          const std::pair<float, std::uint32_t> cand{d2, I.original[j]};
-          if (nb == k && !(cand < buf[nb - 1])) continue;
-          std::size_t pos = nb;
-          while (pos > 0 && cand < buf[pos - 1]) {
-            buf[pos] = buf[pos - 1];
-            --pos;
-          }
-          buf[pos] = cand;
-          if (nb < k) ++nb;
-        }
+  auto scan = [&](std::uint32_t c) {
+    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
+      const float d2 = (I.pts[j] - query).squaredNorm();
+      if (d2 > I.max_d2) continue;
+      const std::pair<float, std::uint32_t> cand{d2, I.original[j]};
+      if (nb == k && !(cand < buf[nb - 1])) continue;
+      std::size_t pos = nb;
+      while (pos > 0 && cand < buf[pos - 1]) {
+        buf[pos] = buf[pos - 1];
+        --pos;
       }
+      buf[pos] = cand;
+      if (nb < k) ++nb;
+    }
+  };
+  // Stage 1: the 2 x 2 x 2 block of cells nearest the query (its own cell and the neighbour
+  // across each nearer face). Every point outside it is at least `bound` away, bound >= half
+  // a cell, so when the k-th distance found is below bound the answer is final. Otherwise
+  // stage 2 adds the other 19 of the 27 cells. The order of visits does not change the
+  // result: candidates are ranked by (distance, index).
+  std::array<std::int64_t, 3> cell0;
+  std::array<int, 3> near;  // -1 or +1: the side of the nearer neighbour per axis
+  double bound = I.cell;
+  for (int a = 0; a < 3; ++a) {
+    const double f = double(query[a]) * I.inv;
+    cell0[a] = detail::floorToInt(f);
+    const double frac = f - static_cast<double>(cell0[a]);
+    near[a] = frac < 0.5 ? -1 : 1;
+    bound = std::min(bound, std::max(frac, 1.0 - frac) * I.cell);
+  }
+  auto cellAt = [&](int dx, int dy, int dz) {
+    return I.index.find(detail::packVoxel(cell0[0] + dx, cell0[1] + dy, cell0[2] + dz));
+  };
+  auto inBlock = [&](int d, int a) { return d == 0 || d == near[a]; };
+  for (int dx : {0, near[0]})
+    for (int dy : {0, near[1]})
+      for (int dz : {0, near[2]})
+        if (const std::uint32_t c = cellAt(dx, dy, dz); c != detail::FlatKeyIndex::kNone) scan(c);
+  // Float distances carry rounding: demand a margin before calling stage 1 final.
+  const float final_d2 = static_cast<float>(bound * bound * (1.0 - 1e-5));
+  if (!(nb == k && buf[nb - 1].first < final_d2)) {
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          if (inBlock(dx, 0) && inBlock(dy, 1) && inBlock(dz, 2)) continue;  // done in stage 1
+          if (const std::uint32_t c = cellAt(dx, dy, dz); c != detail::FlatKeyIndex::kNone) scan(c);
+        }
+  }
   for (std::size_t q = 0; q < nb; ++q) {
     indices->push_back(buf[q].second);
     sq_dists->push_back(buf[q].first);

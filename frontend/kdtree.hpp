@@ -32,7 +32,8 @@ class KdTree3f {
 };
 
 /// Exact k nearest neighbours within a fixed radius, on a uniform grid of cells of that
-/// radius (a query visits its cell and the 26 around it). For a small scan subsample with a
+/// radius (a query visits the 8 cells nearest to it, and the other 19 of the 27 around it
+/// only when the k found are not provably the nearest). For a small scan subsample with a
 /// neighbour-distance bound this beats building a kd-tree; the scan normals use it, the
 /// kd-tree above is the reference it is tested against. Build once; const queries are
 /// thread-safe. Buffers are reused by rebuild().

@@ -60,7 +60,9 @@ void LocalMap::clear() {
 }
 
 Eigen::Vector3i LocalMap::cellIndex(const Eigen::Vector3d& p) const {
-  return (p / options_.cell_m).array().floor().cast<int>();
+  const double c = options_.cell_m;
+  return {static_cast<int>(detail::floorToInt(p.x() / c)), static_cast<int>(detail::floorToInt(p.y() / c)),
+          static_cast<int>(detail::floorToInt(p.z() / c))};
 }
 LocalMap::Key LocalMap::pack(const Eigen::Vector3i& c) { return detail::packVoxel(c.x(), c.y(), c.z()); }
 

@@ -4,6 +4,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "frontend/kdtree.hpp"
 #include "frontend/preprocess.hpp"
 
@@ -33,63 +36,110 @@ bool DegeneracyOptions::isValid(std::string* why) const {
   return true;
 }
 
-ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const NormalOptions& options) {
-  ScanNormals out;
+struct ScanNormalEstimator::Impl {
   std::vector<Eigen::Vector3f> finite;
-  finite.reserve(p_L.size());
-  const std::size_t stride_n = capCount(p_L.size(), options.max_support_points);
-  for (std::size_t i = 0; i < stride_n; ++i) {
-    const auto& p = p_L[capIndex(i, p_L.size(), stride_n)];
-    if (p.allFinite()) finite.push_back(p);
-  }
-  if (finite.size() < options.k) return out;
-  std::vector<std::size_t> samples = voxelSelect(finite, options.sample_voxel_m);
-  if (const std::size_t m = capCount(samples.size(), options.max_samples); m < samples.size()) {
-    std::vector<std::size_t> kept(m);
-    for (std::size_t i = 0; i < m; ++i) kept[i] = samples[capIndex(i, samples.size(), m)];
-    samples.swap(kept);
-  }
-  // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same
-  // neighbours as a kd-tree for every candidate the distance check below can accept.
-  GridKnn3f tree;
-  tree.rebuild(finite, options.max_neighbor_dist_m);
-  const auto& pts = tree.points();
-  out.candidates = samples.size();
-  out.normals.reserve(samples.size());
-  out.points.reserve(samples.size());
+  VoxelSelector voxels;
+  std::vector<std::size_t> samples;
+  GridKnn3f grid;
+  struct Fit {
+    bool ok = false;
+    Eigen::Vector3d n, p;
+  };
+  std::vector<Fit> fits;
+  ScanNormals out;
 
-  std::vector<std::size_t> idx;
-  std::vector<float> d2;
-  const float max_d2 = static_cast<float>(options.max_neighbor_dist_m * options.max_neighbor_dist_m);
-  for (std::size_t s : samples) {
-    if (tree.knn(pts[s], options.k, &idx, &d2) < options.k) continue;
-    if (d2.back() > max_d2) continue;
+  /// The plane fit at support point s (false: rejected by the neighbour or planarity checks).
+  static bool fit(const GridKnn3f& grid, std::size_t s, const NormalOptions& options, std::vector<std::size_t>* idx,
+                  std::vector<float>* d2, Fit* f) {
+    const auto& pts = grid.points();
+    const float max_d2 = static_cast<float>(options.max_neighbor_dist_m * options.max_neighbor_dist_m);
+    if (grid.knn(pts[s], options.k, idx, d2) < options.k) return false;
+    if (d2->back() > max_d2) return false;
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (std::size_t i : idx) c += pts[i].cast<double>();
-    c /= double(idx.size());
+    for (std::size_t i : *idx) c += pts[i].cast<double>();
+    c /= double(idx->size());
     Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-    for (std::size_t i : idx) {
+    for (std::size_t i : *idx) {
       const Eigen::Vector3d e = pts[i].cast<double>() - c;
       C.noalias() += e * e.transpose();
     }
-    C /= double(idx.size());
+    C /= double(idx->size());
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     es.computeDirect(C);  // ascending eigenvalues
     const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
     const double tr = ev.sum();
-    if (!(tr > 0.0)) continue;
-    if (ev(0) / tr > options.max_curvature) continue;
-    if (ev(1) < options.min_in_plane_ratio * ev(2)) continue;
+    if (!(tr > 0.0)) return false;
+    if (ev(0) / tr > options.max_curvature) return false;
+    if (ev(1) < options.min_in_plane_ratio * ev(2)) return false;
     Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
     double max_dist = 0.0;
-    for (std::size_t i : idx) max_dist = std::max(max_dist, std::abs(n.dot(pts[i].cast<double>() - c)));
-    if (max_dist > options.max_plane_dist_m) continue;
+    for (std::size_t i : *idx) max_dist = std::max(max_dist, std::abs(n.dot(pts[i].cast<double>() - c)));
+    if (max_dist > options.max_plane_dist_m) return false;
     const Eigen::Vector3d p = pts[s].cast<double>();
     if (n.dot(p) > 0.0) n = -n;  // towards the sensor at the origin
-    out.normals.push_back(n);
-    out.points.push_back(p);
+    f->n = n;
+    f->p = p;
+    return true;
+  }
+};
+
+ScanNormalEstimator::ScanNormalEstimator() : impl_(std::make_unique<Impl>()) {}
+ScanNormalEstimator::~ScanNormalEstimator() = default;
+ScanNormalEstimator::ScanNormalEstimator(ScanNormalEstimator&&) noexcept = default;
+ScanNormalEstimator& ScanNormalEstimator::operator=(ScanNormalEstimator&&) noexcept = default;
+
+const ScanNormals& ScanNormalEstimator::run(const std::vector<Eigen::Vector3f>& p_L, const NormalOptions& options,
+                                            int num_threads) {
+  Impl& I = *impl_;
+  ScanNormals& out = I.out;
+  out.normals.clear();
+  out.points.clear();
+  out.candidates = 0;
+  I.finite.clear();
+  I.finite.reserve(p_L.size());
+  const std::size_t stride_n = capCount(p_L.size(), options.max_support_points);
+  for (std::size_t i = 0; i < stride_n; ++i) {
+    const auto& p = p_L[capIndex(i, p_L.size(), stride_n)];
+    if (p.allFinite()) I.finite.push_back(p);
+  }
+  if (I.finite.size() < options.k) return out;
+  const std::vector<std::size_t>& voxel_samples = I.voxels.select(I.finite, options.sample_voxel_m);
+  const std::size_t m = capCount(voxel_samples.size(), options.max_samples);
+  I.samples.resize(m);
+  for (std::size_t i = 0; i < m; ++i) I.samples[i] = voxel_samples[capIndex(i, voxel_samples.size(), m)];
+  // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same
+  // neighbours as a kd-tree for every candidate the distance check can accept.
+  I.grid.rebuild(I.finite, options.max_neighbor_dist_m);
+  out.candidates = m;
+  I.fits.resize(m);
+  // Each sample's fit is independent and lands in its own slot, so the parallel loop and
+  // the serial one give the same normals in the same order.
+  auto fit_range = [&](std::size_t begin, std::size_t end) {
+    std::vector<std::size_t> idx;
+    std::vector<float> d2;
+    idx.reserve(options.k);
+    d2.reserve(options.k);
+    for (std::size_t i = begin; i < end; ++i) I.fits[i].ok = Impl::fit(I.grid, I.samples[i], options, &idx, &d2, &I.fits[i]);
+  };
+  if (num_threads > 1 && m >= 64) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m, 32),
+                      [&](const tbb::blocked_range<std::size_t>& r) { fit_range(r.begin(), r.end()); });
+  } else {
+    fit_range(0, m);
+  }
+  out.normals.reserve(m);
+  out.points.reserve(m);
+  for (const Impl::Fit& f : I.fits) {
+    if (!f.ok) continue;
+    out.normals.push_back(f.n);
+    out.points.push_back(f.p);
   }
   return out;
+}
+
+ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L, const NormalOptions& options) {
+  ScanNormalEstimator est;
+  return est.run(p_L, options);
 }
 
 ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3d>& p_L, const NormalOptions& options) {

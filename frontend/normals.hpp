@@ -7,6 +7,7 @@
 // e.g. PreprocessOptions' 0.2 m voxel): the kd-tree is built over the points passed in.
 #include <Eigen/Core>
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,27 @@ ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3f>& p_L,
                                 const NormalOptions& options = {});
 ScanNormals estimateScanNormals(const std::vector<Eigen::Vector3d>& p_L,
                                 const NormalOptions& options = {});
+
+/// estimateScanNormals with buffers kept across calls (no allocation once sizes settle), and
+/// the per-sample fits optionally spread over TBB worker threads (num_threads > 1; they run
+/// in the caller's task arena). The result is the same for any thread count. One object per
+/// thread; run() returns a reference valid until the next call.
+class ScanNormalEstimator {
+ public:
+  ScanNormalEstimator();
+  ~ScanNormalEstimator();
+  ScanNormalEstimator(ScanNormalEstimator&&) noexcept;
+  ScanNormalEstimator& operator=(ScanNormalEstimator&&) noexcept;
+  ScanNormalEstimator(const ScanNormalEstimator&) = delete;
+  ScanNormalEstimator& operator=(const ScanNormalEstimator&) = delete;
+
+  const ScanNormals& run(const std::vector<Eigen::Vector3f>& p_L, const NormalOptions& options = {},
+                         int num_threads = 1);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 struct DegeneracyOptions {
   double tau = 0.2;               ///< weak axis iff lambda_k <= tau lambda_1, Eq. (Ud-definition)

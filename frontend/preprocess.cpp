@@ -98,9 +98,9 @@ struct VoxelSelector::Impl {
       const auto& q = position(points[i]);
       if (!q.allFinite()) continue;
       const Eigen::Vector3d p = q.template cast<double>();
-      const std::uint64_t k = detail::packVoxel(static_cast<std::int64_t>(std::floor(p.x() * inv)),
-                                                static_cast<std::int64_t>(std::floor(p.y() * inv)),
-                                                static_cast<std::int64_t>(std::floor(p.z() * inv)));
+      const std::uint64_t k = detail::packVoxel(detail::floorToInt(p.x() * inv),
+                                                detail::floorToInt(p.y() * inv),
+                                                detail::floorToInt(p.z() * inv));
       // Scan order is spatially coherent: consecutive points often share a voxel.
       std::uint32_t v = k == last_key ? last_v : index.find(k);
       if (v == kNone) {
@@ -114,10 +114,11 @@ struct VoxelSelector::Impl {
       ++acc[v].n;
       voxel[i] = v;
     }
+    for (Acc& a : acc) a.sum /= double(a.n);  // the centroid from here on
     for (std::size_t i = 0; i < points.size(); ++i) {
       if (voxel[i] == kNone) continue;
       Acc& a = acc[voxel[i]];
-      const double d2 = (position(points[i]).template cast<double>() - a.sum / double(a.n)).squaredNorm();
+      const double d2 = (position(points[i]).template cast<double>() - a.sum).squaredNorm();
       if (d2 < a.best_d2) {
         a.best_d2 = d2;
         a.best = i;

@@ -7,6 +7,13 @@
 
 namespace trail::frontend::detail {
 
+/// floor(x) as an integer without a libm call (x86-64 has no inline floor below SSE4.1):
+/// exact for finite |x| < 2^62, the voxel range.
+inline std::int64_t floorToInt(double x) {
+  const auto i = static_cast<std::int64_t>(x);  // truncation towards zero
+  return i - static_cast<std::int64_t>(x < static_cast<double>(i));
+}
+
 inline std::uint64_t packVoxel(std::int64_t x, std::int64_t y, std::int64_t z) {
   constexpr std::int64_t kOff = std::int64_t{1} << 20;
   constexpr std::uint64_t kMask = (std::uint64_t{1} << 21) - 1;
@@ -34,75 +41,70 @@ struct VoxelHash {
 namespace trail::frontend::detail {
 
 /// Open-addressing (linear probing) map from packed voxel keys to uint32 values. No erase:
-/// owners rebuild it after bulk removal. Const lookups are thread-safe.
+/// owners rebuild it after bulk removal. Const lookups are thread-safe. Key and value share
+/// a slot, so a hit costs one cache line (the lookups are cache misses on big maps).
 class FlatKeyIndex {
  public:
   static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // packVoxel never yields it
   static constexpr std::uint32_t kNone = ~std::uint32_t{0};
 
   std::uint32_t find(std::uint64_t key) const {
-    if (keys_.empty()) return kNone;
+    if (slots_.empty()) return kNone;
     for (std::size_t i = VoxelHash{}(key) & mask_;; i = (i + 1) & mask_) {
-      if (keys_[i] == key) return values_[i];
-      if (keys_[i] == kEmpty) return kNone;
+      const Slot& s = slots_[i];
+      if (s.key == key) return s.value;
+      if (s.key == kEmpty) return kNone;
     }
   }
   /// Empties the index and sizes it for n keys without growing (load factor <= 1/2).
-  void reset(std::size_t n) {
-    std::size_t cap = 16;
-    while (cap < 2 * n + 2) cap *= 2;
-    keys_.assign(cap, kEmpty);
-    values_.assign(cap, kNone);
-    mask_ = cap - 1;
-    size_ = 0;
-  }
+  void reset(std::size_t n) { allocate(capacityFor(n)); }
   /// Inserts a key known to be absent.
   void insert(std::uint64_t key, std::uint32_t value) {
-    if (2 * (size_ + 1) > keys_.size()) grow();
+    if (2 * (size_ + 1) > slots_.size()) grow();
     put(key, value);
   }
   void clear() {
-    keys_.clear();
-    values_.clear();
+    slots_.clear();
     size_ = 0;
     mask_ = 0;
   }
   std::size_t size() const { return size_; }
   /// Rebuild from parallel arrays (after the owner removed entries).
   void rebuild(const std::vector<std::uint64_t>& keys) {
-    std::size_t cap = 16;
-    while (cap < 2 * keys.size() + 2) cap *= 2;
-    keys_.assign(cap, kEmpty);
-    values_.assign(cap, kNone);
-    mask_ = cap - 1;
-    size_ = 0;
+    allocate(capacityFor(keys.size()));
     for (std::size_t i = 0; i < keys.size(); ++i) put(keys[i], static_cast<std::uint32_t>(i));
   }
 
  private:
+  struct Slot {
+    std::uint64_t key = kEmpty;
+    std::uint32_t value = kNone;
+  };
+  static std::size_t capacityFor(std::size_t n) {
+    std::size_t cap = 16;
+    while (cap < 2 * n + 2) cap *= 2;
+    return cap;
+  }
+  void allocate(std::size_t cap) {
+    slots_.assign(cap, Slot{});
+    mask_ = cap - 1;
+    size_ = 0;
+  }
   void put(std::uint64_t key, std::uint32_t value) {
     std::size_t i = VoxelHash{}(key) & mask_;
-    while (keys_[i] != kEmpty) i = (i + 1) & mask_;
-    keys_[i] = key;
-    values_[i] = value;
+    while (slots_[i].key != kEmpty) i = (i + 1) & mask_;
+    slots_[i] = Slot{key, value};
     ++size_;
   }
   void grow() {
-    std::vector<std::uint64_t> ok;
-    std::vector<std::uint32_t> ov;
-    ok.swap(keys_);
-    ov.swap(values_);
-    const std::size_t cap = ok.empty() ? 16 : 2 * ok.size();
-    keys_.assign(cap, kEmpty);
-    values_.assign(cap, kNone);
-    mask_ = cap - 1;
-    size_ = 0;
-    for (std::size_t i = 0; i < ok.size(); ++i)
-      if (ok[i] != kEmpty) put(ok[i], ov[i]);
+    std::vector<Slot> old;
+    old.swap(slots_);
+    allocate(old.empty() ? 16 : 2 * old.size());
+    for (const Slot& s : old)
+      if (s.key != kEmpty) put(s.key, s.value);
   }
 
-  std::vector<std::uint64_t> keys_;
-  std::vector<std::uint32_t> values_;
+  std::vector<Slot> slots_;
   std::size_t mask_ = 0;
   std::size_t size_ = 0;
 };

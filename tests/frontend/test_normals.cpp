@@ -122,3 +122,28 @@ TEST_CASE("diagnosis on hand-made normals: eigenvalues, d, sphericity and gamma"
   CHECK(sphericity(Eigen::Vector3d(3, 2, 1)) == Approx(std::cbrt(6.0) / 2.0));
   CHECK(sphericity(Eigen::Vector3d::Zero()) == 0.0);
 }
+
+TEST_CASE("ScanNormalEstimator: reused buffers and 1 or 2 threads give the free function's normals",
+          "[frontend][normals]") {
+  std::mt19937_64 rng(12);
+  ScanNormalEstimator est;
+  NormalOptions o;
+  o.max_samples = 400;
+  for (int round = 0; round < 3; ++round) {
+    // Different sizes per round: the reused buffers must not leak state between calls.
+    const auto pts = syn::boxCorner(round == 1 ? 2000 : 6000, rng);
+    std::vector<Eigen::Vector3f> f;
+    for (const auto& p : pts) f.push_back(p.cast<float>());
+    const ScanNormals ref = estimateScanNormals(f, o);
+    REQUIRE(ref.normals.size() >= 50);
+    for (int threads : {1, 2}) {
+      const ScanNormals& sn = est.run(f, o, threads);
+      REQUIRE(sn.candidates == ref.candidates);
+      REQUIRE(sn.normals.size() == ref.normals.size());
+      for (std::size_t i = 0; i < sn.normals.size(); ++i) {
+        CHECK(sn.normals[i] == ref.normals[i]);
+        CHECK(sn.points[i] == ref.points[i]);
+      }
+    }
+  }
+}

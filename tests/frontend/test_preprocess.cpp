@@ -7,6 +7,7 @@
 #include <tuple>
 
 #include "frontend/preprocess.hpp"
+#include "frontend/voxel_key.hpp"
 
 using namespace trail::frontend;
 using trail::sensors::LidarPoint;
@@ -140,4 +141,33 @@ TEST_CASE("ScanPreprocessor keeps the half-open time span and counts what it dro
   PreprocessOptions bad = o;
   bad.t_max = bad.t_min;
   CHECK_FALSE(bad.isValid());
+}
+
+TEST_CASE("voxel keys: floorToInt equals std::floor; FlatKeyIndex finds what it holds after growing",
+          "[frontend][preprocess]") {
+  using namespace trail::frontend::detail;
+  for (double x : {0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999999999, -2.999999999, 1e-300, -1e-300, 123456.75,
+                   -123456.75, std::nextafter(-3.0, 0.0), std::nextafter(-3.0, -4.0), 1e12 + 0.5, -1e12 - 0.5})
+    CHECK(floorToInt(x) == static_cast<std::int64_t>(std::floor(x)));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(-1e5, 1e5);
+  for (int i = 0; i < 10000; ++i) {
+    const double x = U(rng);
+    REQUIRE(floorToInt(x) == static_cast<std::int64_t>(std::floor(x)));
+  }
+  FlatKeyIndex index;
+  index.reset(4);  // grows several times below
+  std::vector<std::uint64_t> keys;
+  for (int i = 0; i < 3000; ++i) {
+    const std::uint64_t k = packVoxel(i % 17 - 8, i / 17 - 80, (i * 7) % 13 - 6);
+    if (index.find(k) != FlatKeyIndex::kNone) continue;
+    index.insert(k, static_cast<std::uint32_t>(keys.size()));
+    keys.push_back(k);
+  }
+  REQUIRE(index.size() == keys.size());
+  for (std::size_t i = 0; i < keys.size(); ++i) REQUIRE(index.find(keys[i]) == i);
+  CHECK(index.find(packVoxel(1000, 1000, 1000)) == FlatKeyIndex::kNone);
+  index.rebuild({keys.begin() + 10, keys.end()});
+  CHECK(index.find(keys[5]) == FlatKeyIndex::kNone);
+  CHECK(index.find(keys[10]) == 0);
 }
