@@ -417,6 +417,13 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     base_ptr = &base;
     map_pts.reserve(base.size());
     for (const auto& pt : base) map_pts.push_back({pt.t, pt.p_L.cast<double>()});
+    diag.ms_preprocess = ms_since(t_pp);
+  };
+  // Residual selection needs only the preprocessed scan: it runs beside the normals.
+  auto select_residuals = [&] {
+    if (!scan) return;
+    const auto t_rs = Clock::now();
+    const std::vector<sensors::LidarPoint>& base = *base_ptr;
     // One point per residual voxel, then capPoints' uniform stride.
     const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
     const std::size_t n_sel = sel.size();
@@ -430,7 +437,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     // assembly sums as one run.
     std::stable_sort(plane_pts.begin(), plane_pts.end(),
                      [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
-    diag.ms_preprocess = ms_since(t_pp);
+    diag.ms_preprocess += ms_since(t_rs);
   };
 
   // 3. RI initialisation: IMU + Doppler (nominal w_R) + prior.
@@ -459,7 +466,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const auto t_pre = Clock::now();
   double ms_rw_normals = 0.0;
   frontend::Degeneracy deg;
-  if (scan) {
+  workers.run_pair(select_residuals, [&] {
+    if (!scan) return;
     const std::vector<sensors::LidarPoint>& base = *base_ptr;
     diag.lidar_dropped_overlap +=
         int(preprocessor.stats().outside_time + preprocessor.stats().non_finite);
@@ -493,7 +501,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
     diag.normals = int(deg.num_normals);
     ms_rw_normals = ms_since(t_n);
-  }
+  });
   diag.d = deg.d;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
   diag.sphericity = deg.sphericity;
@@ -556,7 +564,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       for (std::size_t i = 0; i < plane_pts.size(); ++i)
         x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
       if (round == 0) {
-        assoc = map.associate(x_W, opt.num_threads);
+        workers.execute([&] { assoc = map.associate(x_W, workers.threads()); });
         x_assoc = x_W;
       } else {
         moved.clear();
@@ -566,7 +574,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
             moved.push_back(i);
             x_moved.push_back(x_W[i]);
           }
-        const auto re = map.associate(x_moved, opt.num_threads);
+        std::vector<std::optional<frontend::PlaneMatch>> re;
+        workers.execute([&] { re = map.associate(x_moved, workers.threads()); });
         for (std::size_t k = 0; k < moved.size(); ++k) {
           auto& old = assoc[moved[k]];
           const bool same = old.has_value() == re[k].has_value() &&

@@ -5,7 +5,9 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <thread>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "frontend/voxel_key.hpp"
 
@@ -255,18 +257,14 @@ std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eig
   auto run = [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; ++i) out[order[i].second] = associate(x_W[order[i].second]);
   };
-  const std::size_t n_threads =
-      std::min<std::size_t>(static_cast<std::size_t>(std::max(1, num_threads)), std::max<std::size_t>(1, x_W.size() / 64));
-  if (n_threads <= 1) {
+  if (num_threads <= 1 || order.size() < 128) {
     run(0, order.size());
     return out;
   }
-  std::vector<std::thread> pool;
-  const std::size_t chunk = (order.size() + n_threads - 1) / n_threads;
-  for (std::size_t t = 1; t < n_threads; ++t)
-    pool.emplace_back(run, std::min(order.size(), t * chunk), std::min(order.size(), (t + 1) * chunk));
-  run(0, std::min(order.size(), chunk));
-  for (auto& th : pool) th.join();
+  // TBB workers of the caller's arena (the estimator's: num_threads); contiguous chunks of
+  // the key-ordered queries keep each thread on neighbouring cells.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
   return out;
 }
 

@@ -63,8 +63,9 @@ class LocalMap {
   /// Plane association of one point: k = options().knn nearest, the k-th within
   /// max_knn_dist_m, PCA plane with max |n^T(m_i - q)| <= max_plane_dist_m; else none.
   std::optional<PlaneMatch> associate(const Eigen::Vector3d& x_W) const;
-  /// associate() for a batch. num_threads > 1 splits the batch over that many std::threads
-  /// (the answer is identical to the serial one); queries are visited in cell order.
+  /// associate() for a batch. num_threads > 1 splits the batch over the TBB worker threads
+  /// of the caller's task arena (the answer is identical to the serial one); queries are
+  /// visited in cell order.
   std::vector<std::optional<PlaneMatch>> associate(const std::vector<Eigen::Vector3d>& x_W,
                                                    int num_threads = 1) const;
 
