@@ -128,19 +128,31 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   std::array<std::pair<float, std::uint32_t>, kMax + 1> buf;
   k = std::min(k, kMax);
   std::size_t nb = 0;
+  auto rank = [&](float d2, std::uint32_t original) {
+    if (d2 > I.max_d2) return;
+    const std::pair<float, std::uint32_t> cand{d2, original};
+    if (nb == k && !(cand < buf[nb - 1])) return;
+    std::size_t pos = nb;
+    while (pos > 0 && cand < buf[pos - 1]) {
+      buf[pos] = buf[pos - 1];
+      --pos;
+    }
+    buf[pos] = cand;
+    if (nb < k) ++nb;
+  };
+  constexpr std::uint32_t kChunk = 64;
+  std::array<float, kChunk> dist2;
   auto scan = [&](std::uint32_t c) {
-    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
-      const float d2 = (I.pts[j] - query).squaredNorm();
-      if (d2 > I.max_d2) continue;
-      const std::pair<float, std::uint32_t> cand{d2, I.original[j]};
-      if (nb == k && !(cand < buf[nb - 1])) continue;
-      std::size_t pos = nb;
-      while (pos > 0 && cand < buf[pos - 1]) {
-        buf[pos] = buf[pos - 1];
-        --pos;
+    for (std::uint32_t j0 = I.start[c]; j0 < I.start[c + 1]; j0 += kChunk) {
+      // Distances first (a loop the compiler vectorises; squaredNorm()'s summation order),
+      // then the ranking of the few within reach.
+      const std::uint32_t m = std::min(kChunk, I.start[c + 1] - j0);
+      for (std::uint32_t j = 0; j < m; ++j) {
+        const Eigen::Vector3f& p = I.pts[j0 + j];
+        const float dx = p.x() - query.x(), dy = p.y() - query.y(), dz = p.z() - query.z();
+        dist2[j] = dx * dx + (dy * dy + dz * dz);
       }
-      buf[pos] = cand;
-      if (nb < k) ++nb;
+      for (std::uint32_t j = 0; j < m; ++j) rank(dist2[j], I.original[j0 + j]);
     }
   };
   // Stage 1: the 2 x 2 x 2 block of cells nearest the query (its own cell and the neighbour

@@ -183,9 +183,19 @@ void searchCells(const detail::FlatKeyIndex& index, const Cells& cells, const st
     if (id == detail::FlatKeyIndex::kNone) continue;
     const auto& cell = cells[id];
     const Eigen::Vector3f* base = pool.data() + std::size_t{cell.slot} * cap;
-    for (std::uint32_t j = 0; j < cell.count; ++j) {
-      const float d2 = (base[j] - qf).squaredNorm();
-      if (d2 <= max_d2 && (top->n < top->k || d2 < top->d2[top->n - 1])) top->push(d2, base + j);
+    // Distances of a chunk first (a branch-free loop the compiler vectorises), then the
+    // few candidates under the current k-th distance. Same arithmetic as squaredNorm().
+    constexpr std::uint32_t kChunk = 64;
+    std::array<float, kChunk> d2;
+    for (std::uint32_t j0 = 0; j0 < cell.count; j0 += kChunk) {
+      const std::uint32_t m = std::min(kChunk, cell.count - j0);
+      const Eigen::Vector3f* pts = base + j0;
+      for (std::uint32_t j = 0; j < m; ++j) {
+        const float dx = pts[j].x() - qf.x(), dy = pts[j].y() - qf.y(), dz = pts[j].z() - qf.z();
+        d2[j] = dx * dx + (dy * dy + dz * dz);  // Eigen's summation order
+      }
+      for (std::uint32_t j = 0; j < m; ++j)
+        if (d2[j] <= max_d2 && (top->n < top->k || d2[j] < top->d2[top->n - 1])) top->push(d2[j], base + j0 + j);
     }
   }
 }
