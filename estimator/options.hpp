@@ -69,7 +69,11 @@ struct Options {
   int max_normal_samples = 300;    ///< cap on normal candidates (N needs a few hundred)
   int max_normal_support = 2500;   ///< cap on the points the normals' kd-tree is built over
   double residual_voxel_m = 0.4;   ///< subsample for point-to-plane residuals
-  int max_plane_residuals = 2000;  ///< cap on point-to-plane residuals per window
+  /// Cap on point-to-plane residuals per window. 1600 keeps the speed target's >= 1500
+  /// matches (tunnel: median 1594) at ~0.6 ms less per scan than 2000; over 3 seeds of every
+  /// scene the ATE moved within seed noise (tunnel full 0.0465 -> 0.0461 m, open_field full
+  /// 0.0102 -> 0.0109, park 0.00893 -> 0.00878; notes of issue 5).
+  int max_plane_residuals = 1600;
   int min_plane_matches = 30;      ///< below: RIO for the window
   double map_voxel_m = 0.2;        ///< local-map voxel size
   double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
