@@ -86,6 +86,7 @@ struct Estimator::Impl {
   frontend::ScanPreprocessor preprocessor;
   frontend::VoxelSelector residual_selector;
   frontend::ScanNormalEstimator normal_estimator;
+  std::vector<Eigen::Vector3d> map_update_W;  ///< the map update's world points
   WorkerArena workers;  ///< Options::num_threads: preprocessing beside RI init, normals
   std::mt19937_64 rng{0x7a11u};
   /// Doppler sign check (DESIGN.md 8 / issue: radar alone cannot tell the sign): its own

@@ -402,7 +402,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter, residual
   // selection) needs no spline, so it runs on a worker while RI initialisation solves.
   std::vector<PlanePoint> plane_pts;   // residual candidates
-  std::vector<PlanePoint> map_pts;     // map update set
   const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
   auto preprocess_scan = [&] {
     if (!scan) return;
@@ -415,8 +414,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     po.t_max = t_b;
     const std::vector<sensors::LidarPoint>& base = preprocessor.run(scan->points, po);
     base_ptr = &base;
-    map_pts.reserve(base.size());
-    for (const auto& pt : base) map_pts.push_back({pt.t, pt.p_L.cast<double>()});
     diag.ms_preprocess = ms_since(t_pp);
   };
   // Residual selection needs only the preprocessed scan: it runs beside the normals.
@@ -704,10 +701,12 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 9. Map update with the deskewed scan; emit the pose at t_b.
   const auto t_map = Clock::now();
   if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) {
-    std::vector<Eigen::Vector3d> pts_W;
-    pts_W.reserve(map_pts.size());
+    // The map update set is the whole preprocessed scan (still in the preprocessor's buffer).
+    std::vector<Eigen::Vector3d>& pts_W = map_update_W;
+    pts_W.clear();
+    pts_W.reserve(base_ptr->size());
     const PoseTable poses(*traj, t_a, t_b);
-    for (const auto& pp : map_pts) pts_W.push_back(poses.world(pp.t, T_I_L, pp.p_L));
+    for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
     map.insert(pts_W, traj->pos.position(t_b));
   }
   diag.ms_mapping = ms_since(t_map);
