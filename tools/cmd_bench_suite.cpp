@@ -743,7 +743,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
 
   // ---- Table 5
   md << "\n### Table 5 — runtime per stage (`full`, ms per scan, median / p99 over post-start-up scans)\n\n";
-  md << "CPU: " << cpu << ", " << hw << " hardware threads; one solver thread; 20k raw LiDAR "
+  md << "CPU: " << cpu << ", " << hw << " hardware threads; one estimator thread (num_threads 1); 20k raw LiDAR "
         "points per scan; " << a.jobs << " sequence(s) in parallel, each feeding "
         "all its variants from one thread.\n\n";
   md << "| scene | scans | RI-init | reweight | optimisation | mapping | total |\n|---|---|---|---|---|---|---|\n";
@@ -773,8 +773,11 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     js << "}" << (si + 1 < rt_rows.size() ? ",\n" : "\n");
     if (s.empty()) {
       const double m = percentile(st.total, 0.5), rw = percentile(st.reweight, 0.5);
-      goals.push_back({"median total per scan, 20k raw points", fixed(m, 2) + " ms", "<= 5 ms", m <= 5.0});
-      goals.push_back({"median reweighting per scan", fixed(rw, 3) + " ms", "<= 0.2 ms", rw <= 0.2});
+      // This suite's setting (one thread per estimator, several runs at once); the target's
+      // setting (an idle machine, 2 estimator threads) is the Profile section's.
+      goals.push_back({"median total per scan, 20k raw points (Table 5's setting; idle 2-thread figure under Profile)",
+                       fixed(m, 2) + " ms", "<= 5 ms", m <= 5.0});
+      goals.push_back({"median reweighting per scan (Table 5's setting)", fixed(rw, 3) + " ms", "<= 0.2 ms", rw <= 0.2});
     }
   }
   js << "  ]},\n";

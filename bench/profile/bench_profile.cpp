@@ -581,8 +581,11 @@ int main(int argc, char** argv) {
   for (const auto& r : pts_rows)
     if (r.points == 20000) r20 = &r;
   if (r20)
-    md << "\nGoal: median total <= 5 ms per scan with 20k raw points: " << fx(r20->med_total, 2)
-       << " ms, " << (r20->med_total <= 5.0 ? "met" : "**missed**") << ".\n";
+    md << "\nGoal: median total <= 5 ms per scan with 20k raw points and >= 1500 plane matches: "
+       << fx(r20->med_total, 2) << " ms with " << fx(r20->med_plane, 0) << " matches, "
+       << (r20->med_total <= 5.0 && r20->med_plane >= 1500 ? "met" : "**missed**")
+       << "; reweighting <= 0.2 ms: " << fx(r20->med_rw, 3) << " ms, " << (r20->med_rw <= 0.2 ? "met" : "**missed**")
+       << ".\n";
   md << "\n#### Scaling with knot spacing and window length (20k points; window = LiDAR period)\n\n";
   md << "| knot dt [s] | window [s] | plane matches | optimisation | total median | total p99 | ATE [m] |\n|---|---|---|---|---|---|---|\n";
   for (const auto& r : knot_rows)
