@@ -139,7 +139,9 @@ void searchCells(const detail::FlatKeyIndex& index, const Cells& cells, const st
                  const Eigen::Vector3d& q, double max_dist_m, TopK* top) {
   const Eigen::Vector3f qf = q.cast<float>();
   const float max_d2 = static_cast<float>(max_dist_m * max_dist_m);
-  const Eigen::Vector3i c0 = (q / cell_m).array().floor().cast<int>();
+  const Eigen::Vector3i c0(static_cast<int>(detail::floorToInt(q.x() / cell_m)),
+                           static_cast<int>(detail::floorToInt(q.y() / cell_m)),
+                           static_cast<int>(detail::floorToInt(q.z() / cell_m)));
   const int r = std::max(1, static_cast<int>(std::ceil(max_dist_m / cell_m)));
   const Eigen::Vector3d lo = q - c0.cast<double>() * cell_m;  // offset of q in its cell, [0, cell_m)
   // Squared gap between q and a neighbouring cell along one axis.

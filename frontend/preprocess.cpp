@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <unordered_map>
 
@@ -76,6 +77,11 @@ struct VoxelSelector::Impl {
   std::vector<char> chosen;
   std::vector<std::size_t> out;
 
+  // Sort path: packed voxel fields, their compact key, (key << 32 | index) pairs.
+  std::vector<std::uint32_t> fields;
+  std::vector<std::uint64_t> pairs, pairs_tmp;
+  std::vector<std::uint32_t> histogram;
+
   template <typename Point>
   const std::vector<std::size_t>& run(const std::vector<Point>& points, double voxel_m) {
     out.clear();
@@ -85,6 +91,102 @@ struct VoxelSelector::Impl {
         if (position(points[i]).allFinite()) out.push_back(i);
       return out;
     }
+    if (runSorted(points, voxel_m)) return out;
+    return runHash(points, voxel_m);
+  }
+
+  /// The same selection as runHash, by a stable radix sort of the points on their voxel:
+  /// streaming passes instead of a hash probe per point (a cache miss on big scans). The
+  /// voxel key is packVoxel's 21-bit fields, offset to their minimum and packed into <= 31
+  /// bits; wider extents return false (runHash then). Points keep index order inside a
+  /// voxel, so the centroid sums, the first-on-ties rule and the output are runHash's.
+  template <typename Point>
+  bool runSorted(const std::vector<Point>& points, double voxel_m) {
+    constexpr std::uint32_t kMask = (1u << 21) - 1;
+    constexpr std::int64_t kOff = std::int64_t{1} << 20;
+    const double inv = 1.0 / voxel_m;
+    const std::size_t n = points.size();
+    if (n >= (std::size_t{1} << 32)) return false;
+    fields.resize(3 * n);
+    std::uint32_t lo[3] = {kMask, kMask, kMask}, hi[3] = {0, 0, 0};
+    std::size_t valid = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto& q = position(points[i]);
+      if (!q.allFinite()) {
+        fields[3 * i] = ~0u;  // marks a skipped point
+        continue;
+      }
+      const Eigen::Vector3d p = q.template cast<double>();
+      for (int a = 0; a < 3; ++a) {
+        const auto f = static_cast<std::uint32_t>(static_cast<std::uint64_t>(detail::floorToInt(p[a] * inv) + kOff) & kMask);
+        fields[3 * i + std::size_t(a)] = f;
+        lo[a] = std::min(lo[a], f);
+        hi[a] = std::max(hi[a], f);
+      }
+      ++valid;
+    }
+    if (valid == 0) return true;  // out stays empty
+    int bits[3], total = 0;
+    for (int a = 0; a < 3; ++a) {
+      bits[a] = 0;
+      while ((std::uint64_t{hi[a] - lo[a]} >> bits[a]) != 0) ++bits[a];
+      total += bits[a];
+    }
+    if (total > 31) return false;
+    pairs.clear();
+    pairs.reserve(valid);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (fields[3 * i] == ~0u) continue;
+      const std::uint64_t key = std::uint64_t{fields[3 * i] - lo[0]} |
+                                (std::uint64_t{fields[3 * i + 1] - lo[1]} << bits[0]) |
+                                (std::uint64_t{fields[3 * i + 2] - lo[2]} << (bits[0] + bits[1]));
+      pairs.push_back(key << 32 | i);
+    }
+    // LSD radix sort on the key bits (stable: indices stay ascending inside a voxel).
+    const int passes = total <= 12 ? 1 : total <= 24 ? 2 : 3;
+    const int digit = (total + passes - 1) / passes;
+    const std::size_t buckets = std::size_t{1} << digit;
+    pairs_tmp.resize(pairs.size());
+    for (int pass = 0; pass < passes && total > 0; ++pass) {
+      const int shift = 32 + pass * digit;
+      histogram.assign(buckets + 1, 0);
+      for (std::uint64_t v : pairs) ++histogram[((v >> shift) & (buckets - 1)) + 1];
+      for (std::size_t b = 0; b < buckets; ++b) histogram[b + 1] += histogram[b];
+      for (std::uint64_t v : pairs) pairs_tmp[histogram[(v >> shift) & (buckets - 1)]++] = v;
+      pairs.swap(pairs_tmp);
+    }
+    // One run per voxel: centroid (sum in index order), then the first nearest point.
+    chosen.assign(n, 0);
+    std::size_t voxels = 0;
+    for (std::size_t r0 = 0; r0 < pairs.size();) {
+      const std::uint64_t key = pairs[r0] >> 32;
+      std::size_t r1 = r0 + 1;
+      while (r1 < pairs.size() && (pairs[r1] >> 32) == key) ++r1;
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (std::size_t r = r0; r < r1; ++r) c += position(points[pairs[r] & 0xffffffffu]).template cast<double>();
+      c /= double(r1 - r0);
+      std::size_t best = 0;
+      double best_d2 = std::numeric_limits<double>::infinity();
+      for (std::size_t r = r0; r < r1; ++r) {
+        const std::size_t i = pairs[r] & 0xffffffffu;
+        const double d2 = (position(points[i]).template cast<double>() - c).squaredNorm();
+        if (d2 < best_d2) {
+          best_d2 = d2;
+          best = i;
+        }
+      }
+      chosen[best] = 1;
+      ++voxels;
+      r0 = r1;
+    }
+    out.reserve(voxels);
+    for (std::size_t i = 0; i < n; ++i)
+      if (chosen[i]) out.push_back(i);
+    return true;
+  }
+
+  template <typename Point>
+  const std::vector<std::size_t>& runHash(const std::vector<Point>& points, double voxel_m) {
     // Pass 1: centroid per voxel. Pass 2: the point nearest to it (first on ties). The
     // voxels live in a flat open-addressing index sized once per call.
     constexpr std::uint32_t kNone = detail::FlatKeyIndex::kNone;

@@ -1,7 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <random>
 #include <set>
 #include <tuple>
@@ -170,4 +172,51 @@ TEST_CASE("voxel keys: floorToInt equals std::floor; FlatKeyIndex finds what it 
   index.rebuild({keys.begin() + 10, keys.end()});
   CHECK(index.find(keys[5]) == FlatKeyIndex::kNone);
   CHECK(index.find(keys[10]) == 0);
+}
+
+TEST_CASE("voxelSelect: sorted path (compact clouds) and hash path (wide ones) both match a plain reference",
+          "[frontend][preprocess]") {
+  // Reference: group by voxel coordinates, centroid in index order, first nearest point.
+  auto reference = [](const std::vector<Eigen::Vector3f>& pts, double v) {
+    std::map<std::tuple<long, long, long>, std::vector<std::size_t>> groups;
+    const double inv = 1.0 / v;  // the selector's arithmetic: p * (1 / v)
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      if (pts[i].allFinite())
+        groups[{static_cast<long>(std::floor(double(pts[i].x()) * inv)), static_cast<long>(std::floor(double(pts[i].y()) * inv)),
+                static_cast<long>(std::floor(double(pts[i].z()) * inv))}]
+            .push_back(i);
+    std::vector<std::size_t> out;
+    for (const auto& [key, idx] : groups) {
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (std::size_t i : idx) c += pts[i].cast<double>();
+      c /= double(idx.size());
+      std::size_t best = idx[0];
+      double best_d2 = std::numeric_limits<double>::infinity();
+      for (std::size_t i : idx) {
+        const double d2 = (pts[i].cast<double>() - c).squaredNorm();
+        if (d2 < best_d2) {
+          best_d2 = d2;
+          best = i;
+        }
+      }
+      out.push_back(best);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  std::mt19937_64 rng(31);
+  VoxelSelector sel;
+  for (double half : {0.05, 3.0, 40.0, 1e5}) {  // one voxel ... 1e5 m: > 31 key bits (hash path)
+    std::uniform_real_distribution<float> U(static_cast<float>(-half), static_cast<float>(half));
+    std::vector<Eigen::Vector3f> pts(3000);
+    for (auto& p : pts) p = Eigen::Vector3f(U(rng), U(rng), U(rng));
+    for (std::size_t i = 0; i < pts.size(); i += 97) pts[i] = pts[i / 2];  // duplicates: ties
+    pts[5] = Eigen::Vector3f(NAN, 0.0f, 0.0f);
+    for (double v : {0.2, 0.5}) {
+      INFO("half extent " << half << " m, voxel " << v << " m");
+      const auto ref = reference(pts, v);
+      CHECK(sel.select(pts, v) == ref);
+      CHECK(voxelSelect(pts, v) == ref);
+    }
+  }
 }
