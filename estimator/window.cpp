@@ -543,11 +543,18 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<std::size_t> moved;
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
   auto add_lidar = [&](solver::Problem& P, const std::vector<std::size_t>& pts) {
+    // Points come in time order: consecutive ones share a segment and its 8 blocks.
+    int seg_prev = -1;
+    std::vector<solver::BlockId> seg_blocks;
     for (std::size_t i : pts) {
       const int s = traj->rot.segment(plane_pts[i].t).s;
+      if (s != seg_prev) {
+        seg_blocks = spline_blocks(P, *traj, s, true);
+        seg_prev = s;
+      }
       P.add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
                                              assoc[i]->n_W, assoc[i]->q_W),
-                     spline_blocks(P, *traj, s, true),
+                     seg_blocks,
                      solver::ResidualWeight(weights.lidar, 1.0,
                                             solver::Loss::huber(opt.lidar_huber_scale)));
     }

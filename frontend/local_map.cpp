@@ -96,13 +96,14 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
     if (cell.count >= cap) continue;
     const Eigen::Vector3f pf = p.cast<float>();
     const Eigen::Vector3f* base = pool_.data() + std::size_t{cell.slot} * cap;
-    bool crowded = false;
-    for (std::uint32_t i = 0; i < cell.count; ++i)
-      if ((base[i] - pf).squaredNorm() < min_d2) {
-        crowded = true;
-        break;
-      }
-    if (crowded) continue;
+    // Any point of the cell closer than the spacing? A branch-free count the compiler
+    // vectorises (squaredNorm()'s summation order).
+    std::uint32_t close = 0;
+    for (std::uint32_t i = 0; i < cell.count; ++i) {
+      const float dx = base[i].x() - pf.x(), dy = base[i].y() - pf.y(), dz = base[i].z() - pf.z();
+      close += (dx * dx + (dy * dy + dz * dz)) < min_d2 ? 1u : 0u;
+    }
+    if (close > 0) continue;
     pool_[std::size_t{cell.slot} * cap + cell.count++] = pf;
     ++added;
   }
