@@ -42,8 +42,10 @@ solver::SolverResult Estimator::Impl::solve(solver::Problem& P, int iterations,
   // Only the window's control points move: keep their relative-rotation cache current.
   const std::size_t cache_lo = std::size_t(std::max(0, traj->rot.segment(traj_window_t_a).s - 4));
   so.state_changed = [this, cache_lo] { traj->rot.update_cache(cache_lo, traj->size()); };
+  so.use_caller_arena = true;  // the window runs its solves inside `workers`
   solver.set_options(so);
-  solver::SolverResult r = solver.solve(P);
+  solver::SolverResult r;
+  workers.execute([&] { r = solver.solve(P); });
   if (profile) {
     for (const auto& it : r.iterations_log) {
       IterationRecord rec;

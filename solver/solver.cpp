@@ -226,10 +226,16 @@ struct Solver::Impl {
   Eigen::VectorXd g, dx, neg_g, D;
   std::vector<double> backup;
 
+  bool caller_arena = false;  // SolverOptions::use_caller_arena of the running solve
+
   template <class F>
   void parallel(int threads, int n, F&& f) {
     if (threads <= 1 || n <= 1) {
       for (int i = 0; i < n; ++i) f(i, i + 1);
+      return;
+    }
+    if (caller_arena) {
+      tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
       return;
     }
     if (!arena || arena_threads != threads) {
@@ -446,6 +452,7 @@ bool Solver::linearize(const Problem& problem, NormalEquations* out, std::string
     return false;
   }
   impl_->final_lin = Linearization{};
+  impl_->caller_arena = options_.use_caller_arena;
   build_program(problem, &impl_->program);
   impl_->evaluate(problem, true, options_.num_threads, &impl_->eval);
   impl_->assemble(problem, impl_->eval, options_.num_threads, &out->H, &out->g);
@@ -471,6 +478,7 @@ SolverResult Solver::solve(Problem& problem) {
   }
   Impl& I = *impl_;
   I.final_lin = Linearization{};
+  I.caller_arena = o.use_caller_arena;
   const int threads = o.num_threads;
   const bool lm = o.algorithm == Algorithm::LevenbergMarquardt;
 

@@ -33,6 +33,10 @@ struct SolverOptions {
   double min_diagonal = 1e-6;            ///< LM damping uses mu * clamp(H_ii, min, max)
   double max_diagonal = 1e32;
   int num_threads = 1;                   ///< 1 = serial path; results identical bit for bit
+  /// With num_threads > 1: run the parallel loops in the caller's TBB task arena instead of
+  /// the solver's own one (an embedding that already runs inside an arena of its threads
+  /// saves the switch between arenas). Changes no result.
+  bool use_caller_arena = false;
   LinearSolverType linear_solver = LinearSolverType::Auto;
   int dense_max_dim = 128;               ///< Auto: dense LDLT up to this many dof (measured crossover, bench/README.md)
   bool log_iterations = false;           ///< fill SolverResult::iterations_log
