@@ -5,6 +5,8 @@
 #include <cstring>
 #include <random>
 
+#include <tbb/task_arena.h>
+
 #include "solver/solver.hpp"
 #include "spline/so3.hpp"
 #include "test_residuals.hpp"
@@ -377,4 +379,42 @@ TEST_CASE("Fixed blocks are never modified; unused blocks are not in the system"
   CHECK(w.v[0] == v0);
   CHECK(unused == Eigen::Vector3d(1, 1, 1));
   CHECK(r.num_free_dof == 3 * (2 * 10 - 2));
+}
+
+TEST_CASE("use_caller_arena: a solve inside the caller's TBB arena equals the serial one bit for bit",
+          "[solver][assembly]") {
+  auto run = [](int threads, bool caller_arena, World* w) {
+    std::mt19937 rng(41);
+    *w = make_world(80, rng);
+    Problem P;
+    fill_problem(*w, 3000, rng, &P);
+    SolverOptions o;
+    o.max_iterations = 5;
+    o.num_threads = threads;
+    o.use_caller_arena = caller_arena;
+    Solver s(o);
+    SolverResult r;
+    if (caller_arena) {
+      tbb::task_arena arena(threads);
+      arena.execute([&] { r = s.solve(P); });
+    } else {
+      r = s.solve(P);
+    }
+    return r;
+  };
+  World w1, w2, w3;
+  const SolverResult r1 = run(1, false, &w1), r2 = run(2, false, &w2), r3 = run(2, true, &w3);
+  REQUIRE(r1.usable());
+  CHECK(r1.accepted_steps >= 2);
+  for (const auto* r : {&r2, &r3}) {
+    CHECK(r->iterations == r1.iterations);
+    CHECK(std::memcmp(&r->final_cost, &r1.final_cost, sizeof(double)) == 0);
+  }
+  for (const World* w : {&w2, &w3}) {
+    bool same = true;
+    for (std::size_t i = 0; i < w1.R.size(); ++i)
+      same &= std::memcmp(w->R[i].data(), w1.R[i].data(), 9 * sizeof(double)) == 0 &&
+              std::memcmp(w->v[i].data(), w1.v[i].data(), 3 * sizeof(double)) == 0;
+    CHECK(same);
+  }
 }
