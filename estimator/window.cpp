@@ -465,7 +465,25 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const auto t_pre = Clock::now();
   double ms_rw_normals = 0.0;
   frontend::Degeneracy deg;
-  workers.run_pair(select_residuals, [&] {
+  // The first association needs only the RI spline and the residual points: it follows the
+  // residual selection on the worker, beside the normals (the thread done first helps with
+  // its parallel loop).
+  const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
+  std::vector<std::optional<frontend::PlaneMatch>> assoc;
+  std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
+  std::vector<Eigen::Vector3d> x_W;
+  auto select_and_associate = [&] {
+    select_residuals();
+    if (!lidar_possible) return;
+    const auto t_as = Clock::now();
+    const PoseTable poses(*traj, t_a, t_b);
+    x_W.resize(plane_pts.size());
+    for (std::size_t i = 0; i < plane_pts.size(); ++i) x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
+    assoc = map.associate(x_W, workers.threads());
+    x_assoc = x_W;
+    diag.ms_association += ms_since(t_as);
+  };
+  workers.run_pair(select_and_associate, [&] {
     if (!scan) return;
     const std::vector<sensors::LidarPoint>& base = *base_ptr;
     diag.lidar_dropped_overlap +=
@@ -531,17 +549,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // 7. Joint solve with plane re-association.
   const auto t_opt = Clock::now();
-  const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   std::unique_ptr<solver::Problem> last;
   int matches = 0;
   // Re-association after a round moves only the points whose world position moved more
   // than reassociation_move_m since they were last associated: the others keep their plane.
   // A round whose matches all stay the same would solve the previous round's problem
   // again, so the loop ends there.
-  std::vector<std::optional<frontend::PlaneMatch>> assoc;
-  std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
   std::vector<std::size_t> good, good_prev, good_solved;  // good_solved: in `last`
-  std::vector<Eigen::Vector3d> x_W, x_moved;
+  std::vector<Eigen::Vector3d> x_moved;
   std::vector<std::size_t> moved;
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
   auto add_lidar = [&](solver::Problem& P, const std::vector<std::size_t>& pts) {
@@ -565,14 +580,12 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     bool changed = round == 0;
     const auto t_as = Clock::now();
     if (lidar_possible) {
-      const PoseTable poses(*traj, t_a, t_b);
-      x_W.resize(plane_pts.size());
-      for (std::size_t i = 0; i < plane_pts.size(); ++i)
-        x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
-      if (round == 0) {
-        workers.execute([&] { assoc = map.associate(x_W, workers.threads()); });
-        x_assoc = x_W;
-      } else {
+      // Round 0's association ran beside the normals (select_and_associate).
+      if (round > 0) {
+        const PoseTable poses(*traj, t_a, t_b);
+        x_W.resize(plane_pts.size());
+        for (std::size_t i = 0; i < plane_pts.size(); ++i)
+          x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
         moved.clear();
         x_moved.clear();
         for (std::size_t i = 0; i < x_W.size(); ++i)
