@@ -55,7 +55,10 @@ struct ScanDiagnostics {
   // Stage times [ms], accounted as the paper's runtime table does: `reweight` is the scan
   // normals, the degeneracy diagnosis and alpha/gamma; `optimisation` includes the LiDAR
   // preprocessing (crop, voxel, deskew, residual selection), the scan-to-map association, the
-  // joint solves and the marginalisation.
+  // joint solves and the marginalisation. `total` is the window's wall-clock time. With
+  // num_threads > 1 some stages overlap (preprocessing beside RI initialisation, the first
+  // association beside the normals, the map update beside the marginalisation): `mapping` is
+  // then the map update's own time and the stage times sum to more than `total`.
   double ms_ri_init = 0.0, ms_reweight = 0.0, ms_optimisation = 0.0, ms_mapping = 0.0,
          ms_total = 0.0;
   // Parts of `optimisation` [ms], for profiling: the preprocessing's own time (it runs beside

@@ -89,8 +89,9 @@ struct Options {
   double relative_cost_tolerance = 1e-4;
   double step_tolerance = 1e-6;
   /// Threads for the solver's evaluation/assembly, the plane association and the scan
-  /// normals; with more than one, LiDAR preprocessing runs beside RI initialisation and the
-  /// residual selection and first association beside the normals (1 = the serial path). Any
+  /// normals; with more than one, LiDAR preprocessing runs beside RI initialisation, the
+  /// residual selection and first association beside the normals, and the map update beside
+  /// the marginalisation (1 = the serial path). Any
   /// count gives the same trajectory bit for bit (tests/estimator/test_determinism).
   int num_threads = 2;
 

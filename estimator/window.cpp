@@ -679,8 +679,9 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
   // The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
   // problem is marginalised, so no block can linger in the prior unidentified.
-  const auto t_marg = Clock::now();
-  {
+  // The map update (step 9) needs only the solved spline: it runs beside the marginalisation.
+  auto marginalise = [&] {
+    const auto t_marg = Clock::now();
     const int i_lo = std::max(0, s_a - 4);
     auto classify = [&](const double* d, BlockTag* tag) {
       for (int c = i_lo; c < int(traj->size()); ++c) {
@@ -716,22 +717,26 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       notes.push_back("window " + std::to_string(diag.scan_id) + ": marginalisation failed: " +
                       mr.message);
     }
-  }
-  diag.ms_marginalisation = ms_since(t_marg);
-  diag.ms_optimisation = ms_since(t_opt) + (ms_pre_all - diag.ms_reweight) + ms_prep_extra;
+    diag.ms_marginalisation = ms_since(t_marg);
+  };
 
-  // 9. Map update with the deskewed scan; emit the pose at t_b.
-  const auto t_map = Clock::now();
-  if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) {
-    // The map update set is the whole preprocessed scan (still in the preprocessor's buffer).
-    std::vector<Eigen::Vector3d>& pts_W = map_update_W;
-    pts_W.clear();
-    pts_W.reserve(base_ptr->size());
-    const PoseTable poses(*traj, t_a, t_b);
-    for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
-    map.insert(pts_W, traj->pos.position(t_b));
-  }
-  diag.ms_mapping = ms_since(t_map);
+  // 9. Map update with the deskewed scan; then emit the pose at t_b.
+  auto update_map = [&] {
+    const auto t_map = Clock::now();
+    if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) {
+      // The map update set is the whole preprocessed scan (still in the preprocessor's buffer).
+      std::vector<Eigen::Vector3d>& pts_W = map_update_W;
+      pts_W.clear();
+      pts_W.reserve(base_ptr->size());
+      const PoseTable poses(*traj, t_a, t_b);
+      for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
+      map.insert(pts_W, traj->pos.position(t_b));
+    }
+    diag.ms_mapping = ms_since(t_map);
+  };
+  const double ms_before_marg = ms_since(t_opt);
+  workers.run_pair(update_map, marginalise);
+  diag.ms_optimisation = ms_before_marg + diag.ms_marginalisation + (ms_pre_all - diag.ms_reweight) + ms_prep_extra;
 
   ScanResult res;
   res.has_pose = true;
