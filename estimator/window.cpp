@@ -444,10 +444,11 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   bool ok = true;
   solver::SolverResult ri_result;
   workers.run_pair(preprocess_scan, [&] {
+    const auto t_solve = Clock::now();  // with one thread the preprocessing ran first
     solver::Problem P;
     add_base(P, nullptr);
     ri_result = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id, "ri_init");
-    diag.ms_ri_init = ms_since(t_ri);
+    diag.ms_ri_init = ms_since(t_solve);
   });
   // Preprocessing time that RI initialisation did not hide is optimisation time below (the
   // paper's accounting puts LiDAR preprocessing there).
