@@ -140,20 +140,8 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
     buf[pos] = cand;
     if (nb < k) ++nb;
   };
-  constexpr std::uint32_t kChunk = 64;
-  std::array<float, kChunk> dist2;
   auto scan = [&](std::uint32_t c) {
-    for (std::uint32_t j0 = I.start[c]; j0 < I.start[c + 1]; j0 += kChunk) {
-      // Distances first (a loop the compiler vectorises; squaredNorm()'s summation order),
-      // then the ranking of the few within reach.
-      const std::uint32_t m = std::min(kChunk, I.start[c + 1] - j0);
-      for (std::uint32_t j = 0; j < m; ++j) {
-        const Eigen::Vector3f& p = I.pts[j0 + j];
-        const float dx = p.x() - query.x(), dy = p.y() - query.y(), dz = p.z() - query.z();
-        dist2[j] = dx * dx + (dy * dy + dz * dz);
-      }
-      for (std::uint32_t j = 0; j < m; ++j) rank(dist2[j], I.original[j0 + j]);
-    }
+    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) rank((I.pts[j] - query).squaredNorm(), I.original[j]);
   };
   // Stage 1: the 2 x 2 x 2 block of cells nearest the query (its own cell and the neighbour
   // across each nearer face). Every point outside it is at least `bound` away, bound >= half

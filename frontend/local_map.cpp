@@ -97,12 +97,9 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
     const Eigen::Vector3f pf = p.cast<float>();
     const Eigen::Vector3f* base = pool_.data() + std::size_t{cell.slot} * cap;
     // Any point of the cell closer than the spacing? A branch-free count the compiler
-    // vectorises (squaredNorm()'s summation order).
+    // vectorises.
     std::uint32_t close = 0;
-    for (std::uint32_t i = 0; i < cell.count; ++i) {
-      const float dx = base[i].x() - pf.x(), dy = base[i].y() - pf.y(), dz = base[i].z() - pf.z();
-      close += (dx * dx + (dy * dy + dz * dz)) < min_d2 ? 1u : 0u;
-    }
+    for (std::uint32_t i = 0; i < cell.count; ++i) close += (base[i] - pf).squaredNorm() < min_d2 ? 1u : 0u;
     if (close > 0) continue;
     pool_[std::size_t{cell.slot} * cap + cell.count++] = pf;
     ++added;
@@ -187,16 +184,13 @@ void searchCells(const detail::FlatKeyIndex& index, const Cells& cells, const st
     const auto& cell = cells[id];
     const Eigen::Vector3f* base = pool.data() + std::size_t{cell.slot} * cap;
     // Distances of a chunk first (a branch-free loop the compiler vectorises), then the
-    // few candidates under the current k-th distance. Same arithmetic as squaredNorm().
+    // few candidates under the current k-th distance.
     constexpr std::uint32_t kChunk = 64;
     std::array<float, kChunk> d2;
     for (std::uint32_t j0 = 0; j0 < cell.count; j0 += kChunk) {
       const std::uint32_t m = std::min(kChunk, cell.count - j0);
       const Eigen::Vector3f* pts = base + j0;
-      for (std::uint32_t j = 0; j < m; ++j) {
-        const float dx = pts[j].x() - qf.x(), dy = pts[j].y() - qf.y(), dz = pts[j].z() - qf.z();
-        d2[j] = dx * dx + (dy * dy + dz * dz);  // Eigen's summation order
-      }
+      for (std::uint32_t j = 0; j < m; ++j) d2[j] = (pts[j] - qf).squaredNorm();
       for (std::uint32_t j = 0; j < m; ++j)
         if (d2[j] <= max_d2 && (top->n < top->k || d2[j] < top->d2[top->n - 1])) top->push(d2[j], base + j0 + j);
     }

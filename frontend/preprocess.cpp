@@ -102,13 +102,11 @@ struct VoxelSelector::Impl {
   /// voxel, so the centroid sums, the first-on-ties rule and the output are runHash's.
   template <typename Point>
   bool runSorted(const std::vector<Point>& points, double voxel_m) {
-    constexpr std::uint32_t kMask = (1u << 21) - 1;
-    constexpr std::int64_t kOff = std::int64_t{1} << 20;
     const double inv = 1.0 / voxel_m;
     const std::size_t n = points.size();
     if (n >= (std::size_t{1} << 32)) return false;
     fields.resize(3 * n);
-    std::uint32_t lo[3] = {kMask, kMask, kMask}, hi[3] = {0, 0, 0};
+    std::uint32_t lo[3] = {~0u, ~0u, ~0u}, hi[3] = {0, 0, 0};
     std::size_t valid = 0;
     for (std::size_t i = 0; i < n; ++i) {
       const auto& q = position(points[i]);
@@ -118,7 +116,7 @@ struct VoxelSelector::Impl {
       }
       const Eigen::Vector3d p = q.template cast<double>();
       for (int a = 0; a < 3; ++a) {
-        const auto f = static_cast<std::uint32_t>(static_cast<std::uint64_t>(detail::floorToInt(p[a] * inv) + kOff) & kMask);
+        const std::uint32_t f = detail::voxelField(detail::floorToInt(p[a] * inv));
         fields[3 * i + std::size_t(a)] = f;
         lo[a] = std::min(lo[a], f);
         hi[a] = std::max(hi[a], f);
@@ -179,9 +177,7 @@ struct VoxelSelector::Impl {
       ++voxels;
       r0 = r1;
     }
-    out.reserve(voxels);
-    for (std::size_t i = 0; i < n; ++i)
-      if (chosen[i]) out.push_back(i);
+    collectChosen(voxels);
     return true;
   }
 
@@ -226,13 +222,17 @@ struct VoxelSelector::Impl {
         a.best = i;
       }
     }
-    // Ascending indices without a sort: mark, then scan.
     chosen.assign(points.size(), 0);
     for (const Acc& a : acc) chosen[a.best] = 1;
-    out.reserve(acc.size());
-    for (std::size_t i = 0; i < points.size(); ++i)
-      if (chosen[i]) out.push_back(i);
+    collectChosen(acc.size());
     return out;
+  }
+
+  /// out = the indices marked in `chosen`, ascending (a scan, no sort).
+  void collectChosen(std::size_t count) {
+    out.reserve(count);
+    for (std::size_t i = 0; i < chosen.size(); ++i)
+      if (chosen[i]) out.push_back(i);
   }
 };
 

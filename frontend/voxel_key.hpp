@@ -14,12 +14,15 @@ inline std::int64_t floorToInt(double x) {
   return i - static_cast<std::int64_t>(x < static_cast<double>(i));
 }
 
-inline std::uint64_t packVoxel(std::int64_t x, std::int64_t y, std::int64_t z) {
+/// One axis of a packed key: the cell coordinate offset by 2^20, wrapped to 21 bits.
+inline std::uint32_t voxelField(std::int64_t c) {
   constexpr std::int64_t kOff = std::int64_t{1} << 20;
   constexpr std::uint64_t kMask = (std::uint64_t{1} << 21) - 1;
-  return (static_cast<std::uint64_t>(x + kOff) & kMask) |
-         ((static_cast<std::uint64_t>(y + kOff) & kMask) << 21) |
-         ((static_cast<std::uint64_t>(z + kOff) & kMask) << 42);
+  return static_cast<std::uint32_t>(static_cast<std::uint64_t>(c + kOff) & kMask);
+}
+
+inline std::uint64_t packVoxel(std::int64_t x, std::int64_t y, std::int64_t z) {
+  return std::uint64_t{voxelField(x)} | (std::uint64_t{voxelField(y)} << 21) | (std::uint64_t{voxelField(z)} << 42);
 }
 
 /// splitmix64 finaliser: the identity hash of std::unordered_map clusters packed keys.
