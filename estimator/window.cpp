@@ -401,8 +401,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     }
   };
 
-  // LiDAR preprocessing (crop to the window's half-open span, voxel filter, residual
-  // selection) needs no spline, so it runs on a worker while RI initialisation solves.
+  // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
+  // so it runs on a worker while RI initialisation solves.
   std::vector<PlanePoint> plane_pts;   // residual candidates
   const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
   auto preprocess_scan = [&] {
@@ -472,14 +472,17 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   std::vector<std::optional<frontend::PlaneMatch>> assoc;
   std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
-  std::vector<Eigen::Vector3d> x_W;
+  std::vector<Eigen::Vector3d> x_W;  // the residual points in world on the current spline
+  auto place_residual_points = [&] {
+    const PoseTable poses(*traj, t_a, t_b);
+    x_W.resize(plane_pts.size());
+    for (std::size_t i = 0; i < plane_pts.size(); ++i) x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
+  };
   auto select_and_associate = [&] {
     select_residuals();
     if (!lidar_possible) return;
     const auto t_as = Clock::now();
-    const PoseTable poses(*traj, t_a, t_b);
-    x_W.resize(plane_pts.size());
-    for (std::size_t i = 0; i < plane_pts.size(); ++i) x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
+    place_residual_points();
     assoc = map.associate(x_W, workers.threads());
     x_assoc = x_W;
     diag.ms_association += ms_since(t_as);
@@ -583,10 +586,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     if (lidar_possible) {
       // Round 0's association ran beside the normals (select_and_associate).
       if (round > 0) {
-        const PoseTable poses(*traj, t_a, t_b);
-        x_W.resize(plane_pts.size());
-        for (std::size_t i = 0; i < plane_pts.size(); ++i)
-          x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
+        place_residual_points();
         moved.clear();
         x_moved.clear();
         for (std::size_t i = 0; i < x_W.size(); ++i)
