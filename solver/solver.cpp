@@ -234,17 +234,15 @@ struct Solver::Impl {
       for (int i = 0; i < n; ++i) f(i, i + 1);
       return;
     }
-    if (caller_arena) {
+    auto loop = [&] {
       tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
-      return;
-    }
+    };
+    if (caller_arena) return loop();
     if (!arena || arena_threads != threads) {
       arena = std::make_unique<tbb::task_arena>(threads);
       arena_threads = threads;
     }
-    arena->execute([&] {
-      tbb::parallel_for(tbb::blocked_range<int>(0, n), [&](const tbb::blocked_range<int>& r) { f(r.begin(), r.end()); });
-    });
+    arena->execute(loop);
   }
 
   void evaluate(const Problem& problem, bool jacobians, int threads, Evaluation* E) {
