@@ -45,6 +45,20 @@ struct TrajectoryOptions {
   double impact_m = 0.002;        ///< [m] foot-impact height bump
   double impact_deg = 0.3;        ///< [deg] foot-impact pitch/roll bump
   double impact_sigma_s = 0.012;  ///< [s] width of an impact
+
+  /// These options with every gait amplitude zero: the path alone, as a wheeled platform
+  /// would drive it. The estimator's 0.02 s spline can represent such a trajectory almost
+  /// exactly, which the gait's 2-20 Hz content deliberately prevents.
+  TrajectoryOptions without_gait() const {
+    TrajectoryOptions t = *this;
+    t.bob_m = t.sway_m = t.roll_deg = t.pitch_deg = t.yaw_deg = 0.0;
+    t.impact_m = t.impact_deg = 0.0;
+    return t;
+  }
+  bool has_gait() const {
+    return bob_m != 0.0 || sway_m != 0.0 || roll_deg != 0.0 || pitch_deg != 0.0 || yaw_deg != 0.0 ||
+           impact_m != 0.0 || impact_deg != 0.0;
+  }
 };
 
 class Trajectory {

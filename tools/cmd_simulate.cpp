@@ -26,6 +26,7 @@ struct SimulateArgs {
   double duration = 0.0;
   bool clean = false;
   bool miscal = false;
+  bool no_gait = false;
   double gt_rate = 200.0;
   int points = 0;
   std::string export_ply;
@@ -67,6 +68,7 @@ int run_simulate(const SimulateArgs& a) {
   opt.miscal = a.miscal;
   opt.gt_rate_hz = a.gt_rate;
   opt.lidar_points_per_scan = a.points;
+  if (a.no_gait) opt.trajectory = opt.trajectory.without_gait();
   Simulator sim(scene, opt, cfg);
 
   DatasetWriter writer;
@@ -92,11 +94,11 @@ int run_simulate(const SimulateArgs& a) {
   meta.gt_rate_hz = opt.gt_rate_hz;
   char sim_yaml[512];
   std::snprintf(sim_yaml, sizeof(sim_yaml),
-                "{scene: %s, seed: %llu, duration_s: %.6g, clean: %s, miscal: %s, points_per_scan: %d, "
-                "path_length_m: %.3f, speed_mps: %.4f, walk_start_s: %.3f, walk_end_s: %.3f}",
+                "{scene: %s, seed: %llu, duration_s: %.6g, clean: %s, miscal: %s, gait: %s, "
+                "points_per_scan: %d, path_length_m: %.3f, speed_mps: %.4f, walk_start_s: %.3f, walk_end_s: %.3f}",
                 scene.name().c_str(), static_cast<unsigned long long>(opt.seed), sim.duration(),
                 opt.clean ? "true" : "false", opt.miscal ? "true" : "false",
-                sim.sensors().lidar_points_per_scan,
+                opt.trajectory.has_gait() ? "true" : "false", sim.sensors().lidar_points_per_scan,
                 sim.trajectory().loop_length_m() * std::max(1, sim.trajectory().laps()),
                 sim.trajectory().speed_mps(), sim.trajectory().walk_start_s(),
                 sim.trajectory().walk_end_s());
@@ -120,6 +122,9 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_option("--duration", args->duration, "total length [s] incl. 2 s standstill (0 = scene default)");
   cmd->add_flag("--clean", args->clean, "no noise, biases, outliers, ghosts or moving objects");
   cmd->add_flag("--miscal", args->miscal, "generate with a perturbed rig; meta.yaml stays nominal");
+  cmd->add_flag("--no-gait", args->no_gait,
+                "drive the path without the legged gait (no 2-20 Hz bob, sway, roll, pitch, yaw or "
+                "foot impacts): a motion the estimator's spline can represent almost exactly");
   cmd->add_option("--gt-rate", args->gt_rate, "ground-truth rate [Hz]")->capture_default_str();
   cmd->add_option("--points", args->points, "LiDAR points per scan (0 = config default 20000)");
   cmd->add_option("--export-scene-ply", args->export_ply, "write the scene geometry as a PLY point cloud");

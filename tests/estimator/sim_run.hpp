@@ -18,6 +18,8 @@ struct SimSpec {
   double duration_s = 10.0;
   std::uint64_t seed = 3;
   int points = 4000;
+  bool clean = false;  ///< no noise, biases, outliers, ghosts or moving objects
+  bool gait = true;    ///< false: the path without the legged gait (TrajectoryOptions::without_gait)
   sensors::FaultPlan faults;
   /// Mutates each chunk after fault injection (e.g. a time going backwards).
   std::function<void(estimator::InputChunk&, std::int64_t index)> tamper;
@@ -50,6 +52,8 @@ inline SimResult run_modes(const SimSpec& spec, const std::vector<estimator::Mod
   so.seed = spec.seed;
   so.duration_s = spec.duration_s;
   so.lidar_points_per_scan = spec.points;
+  so.clean = spec.clean;
+  if (!spec.gait) so.trajectory = so.trajectory.without_gait();
   sensors::Simulator sim(scene, so);
   std::vector<std::unique_ptr<estimator::Estimator>> ests;
   std::vector<estimator::Estimator*> ptrs;

@@ -29,12 +29,7 @@ SimOptions clean_options(double duration, int points) {
   o.seed = 9;
   return o;
 }
-TrajectoryOptions no_gait() {
-  TrajectoryOptions t;
-  t.bob_m = t.sway_m = t.roll_deg = t.pitch_deg = t.yaw_deg = 0.0;
-  t.impact_m = t.impact_deg = 0.0;
-  return t;
-}
+TrajectoryOptions no_gait() { return TrajectoryOptions().without_gait(); }
 }  // namespace
 
 TEST_CASE("clean IMU = interval averages of the ground-truth body rate and specific force", "[simulator]") {
