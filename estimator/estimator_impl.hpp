@@ -126,6 +126,7 @@ struct Estimator::Impl {
     frontend::LocalMapOptions m;
     m.radius_m = o.map_radius_m;
     m.min_point_spacing_m = o.map_voxel_m;
+    m.visibility_check = o.map_visibility_check;
     return m;
   }
   static solver::SolverOptions solver_options(const Options& o, int max_iterations) {

@@ -77,6 +77,9 @@ struct Options {
   int min_plane_matches = 30;      ///< below: RIO for the window
   double map_voxel_m = 0.2;        ///< local-map voxel size
   double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
+  /// Plane association's visibility gate (frontend::LocalMapOptions): a scan point must not
+  /// match map points seen from the other side of their surface (a thin wall's far face).
+  bool map_visibility_check = true;
 
   // --- solve -------------------------------------------------------------------------
   int ri_max_iterations = 5;

@@ -473,6 +473,11 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<std::optional<frontend::PlaneMatch>> assoc;
   std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
   std::vector<Eigen::Vector3d> x_W;  // the residual points in world on the current spline
+  // The LiDAR at the scan end on the current spline: where the scan was seen from (the map's
+  // visibility gate; within ~0.1 m of each point's own sensor position at walking speed).
+  auto lidar_viewpoint = [&]() -> Vector3d {
+    return traj->pos.position(t_b) + traj->rot.rotation(t_b) * T_I_L.t;
+  };
   auto place_residual_points = [&] {
     const PoseTable poses(*traj, t_a, t_b);
     x_W.resize(plane_pts.size());
@@ -483,7 +488,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     if (!lidar_possible) return;
     const auto t_as = Clock::now();
     place_residual_points();
-    assoc = map.associate(x_W, workers.threads());
+    assoc = map.associate(x_W, workers.threads(), lidar_viewpoint());
     x_assoc = x_W;
     diag.ms_association += ms_since(t_as);
   };
@@ -595,7 +600,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
             x_moved.push_back(x_W[i]);
           }
         std::vector<std::optional<frontend::PlaneMatch>> re;
-        workers.execute([&] { re = map.associate(x_moved, workers.threads()); });
+        const Vector3d view = lidar_viewpoint();
+        workers.execute([&] { re = map.associate(x_moved, workers.threads(), view); });
         for (std::size_t k = 0; k < moved.size(); ++k) {
           auto& old = assoc[moved[k]];
           const bool same = old.has_value() == re[k].has_value() &&
@@ -731,7 +737,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       pts_W.reserve(base_ptr->size());
       const PoseTable poses(*traj, t_a, t_b);
       for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
-      map.insert(pts_W, traj->pos.position(t_b));
+      map.insert(pts_W, lidar_viewpoint());
     }
     diag.ms_mapping = ms_since(t_map);
   };

@@ -47,6 +47,7 @@ bool LocalMapOptions::isValid(std::string* why) const {
   if (knn < 3 || knn > kMaxK) return fail("knn must be in [3, 64]");
   if (!(max_knn_dist_m > 0.0)) return fail("max_knn_dist_m must be > 0");
   if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
+  if (!(visibility_min_cos >= 0.0 && visibility_min_cos < 1.0)) return fail("visibility_min_cos in [0, 1)");
   return true;
 }
 
@@ -57,6 +58,7 @@ void LocalMap::clear() {
   cell_keys_.clear();
   index_.clear();
   pool_.clear();
+  pool_view_.clear();
   free_slots_.clear();
   num_points_ = 0;
 }
@@ -90,6 +92,7 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
       } else {
         cell.slot = static_cast<std::uint32_t>(pool_.size() / cap);
         pool_.resize(pool_.size() + cap);
+        pool_view_.resize(pool_.size());
       }
     }
     Cell& cell = cells_[id];
@@ -101,7 +104,11 @@ std::size_t LocalMap::insert(const std::vector<Eigen::Vector3d>& p_W, const Eige
     std::uint32_t close = 0;
     for (std::uint32_t i = 0; i < cell.count; ++i) close += (base[i] - pf).squaredNorm() < min_d2 ? 1u : 0u;
     if (close > 0) continue;
-    pool_[std::size_t{cell.slot} * cap + cell.count++] = pf;
+    const std::size_t at = std::size_t{cell.slot} * cap + cell.count++;
+    pool_[at] = pf;
+    const Eigen::Vector3d view = position_W - p;
+    const double len = view.norm();
+    pool_view_[at] = len > 0.0 ? Eigen::Vector3f((view / len).cast<float>()) : Eigen::Vector3f::Zero();
     ++added;
   }
   num_points_ += added;
@@ -228,7 +235,8 @@ std::size_t LocalMap::knn(const Eigen::Vector3d& query_W, std::size_t k, double 
   return top.n;
 }
 
-std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const {
+std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W,
+                                              const std::optional<Eigen::Vector3d>& viewpoint_W) const {
   if (!x_W.allFinite()) return std::nullopt;
   TopK top;
   top.k = options_.knn;
@@ -249,11 +257,29 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W) const 
   const Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
   for (std::size_t i = 0; i < top.n; ++i)
     if (std::abs(n.dot(top.p[i]->cast<double>() - c)) > options_.max_plane_dist_m) return std::nullopt;
+  if (viewpoint_W && options_.visibility_check) {
+    // The side of the plane its points were seen from: +1 (n's side), -1, or 0 (grazing).
+    const float min_cos = static_cast<float>(options_.visibility_min_cos);
+    const Eigen::Vector3f nf = n.cast<float>();
+    int front = 0, back = 0;
+    for (std::size_t i = 0; i < top.n; ++i) {
+      const float cv = nf.dot(pool_view_[static_cast<std::size_t>(top.p[i] - pool_.data())]);
+      front += cv > min_cos;
+      back += cv < -min_cos;
+    }
+    if (front > 0 && back > 0) return std::nullopt;  // both faces of a thin surface
+    if (front + back > 0) {
+      const Eigen::Vector3d to_view = *viewpoint_W - c;
+      const double len = to_view.norm();
+      const double side = (front > 0 ? 1.0 : -1.0) * n.dot(to_view);
+      if (len > 0.0 && side < -options_.visibility_min_cos * len) return std::nullopt;  // seen from behind
+    }
+  }
   return PlaneMatch{n, c};
 }
 
-std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W,
-                                                           int num_threads) const {
+std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W, int num_threads,
+                                                           const std::optional<Eigen::Vector3d>& viewpoint_W) const {
   std::vector<std::optional<PlaneMatch>> out(x_W.size());
   // Visit the queries in cell-key order (z, y, x major to minor) so consecutive searches
   // touch the same cells.
@@ -262,7 +288,7 @@ std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eig
     order[i] = {x_W[i].allFinite() ? pack(cellIndex(x_W[i])) : Key{0}, i};
   std::sort(order.begin(), order.end());
   auto run = [&](std::size_t begin, std::size_t end) {
-    for (std::size_t i = begin; i < end; ++i) out[order[i].second] = associate(x_W[order[i].second]);
+    for (std::size_t i = begin; i < end; ++i) out[order[i].second] = associate(x_W[order[i].second], viewpoint_W);
   };
   if (num_threads <= 1 || order.size() < 128) {
     run(0, order.size());

@@ -30,6 +30,12 @@ struct LocalMapOptions {
   double max_knn_dist_m = 1.0;         ///< [m] the k-th neighbour must be this close
   double max_plane_dist_m = 0.1;       ///< [m] max |n^T (m_i - q)| of the fit
   double min_in_plane_ratio = 0.01;    ///< l_mid / l_max of the fit covariance (rejects lines)
+  /// Visibility gate of associate() when given a viewpoint: a plane is rejected when the
+  /// viewpoint lies behind the side its points were seen from, or when its points were seen
+  /// from both sides (both faces of a thin wall). Sides count only where the cosine between
+  /// the normal and the viewing direction exceeds this (grazing views decide nothing).
+  double visibility_min_cos = 0.1;
+  bool visibility_check = true;
 
   bool isValid(std::string* why = nullptr) const;
 };
@@ -51,7 +57,9 @@ class LocalMap {
   void clear();
 
   /// Adds deskewed world points (downsampled on insert), then removes cells farther than
-  /// radius_m from position_W (the robot). Returns the number of points actually stored.
+  /// radius_m from position_W. position_W is where the points were seen from (the sensor at
+  /// the scan end): each point keeps its viewing direction for the visibility gate. Returns
+  /// the number of points actually stored.
   std::size_t insert(const std::vector<Eigen::Vector3d>& p_W, const Eigen::Vector3d& position_W);
   /// Removes every cell whose centre is farther than radius_m from position_W.
   void cropAround(const Eigen::Vector3d& position_W);
@@ -62,12 +70,16 @@ class LocalMap {
 
   /// Plane association of one point: k = options().knn nearest, the k-th within
   /// max_knn_dist_m, PCA plane with max |n^T(m_i - q)| <= max_plane_dist_m; else none.
-  std::optional<PlaneMatch> associate(const Eigen::Vector3d& x_W) const;
-  /// associate() for a batch. num_threads > 1 splits the batch over the TBB worker threads
-  /// of the caller's task arena (the answer is identical to the serial one); queries are
-  /// visited in cell order.
-  std::vector<std::optional<PlaneMatch>> associate(const std::vector<Eigen::Vector3d>& x_W,
-                                                   int num_threads = 1) const;
+  /// With viewpoint_W (the sensor that saw x_W) and options().visibility_check, also the
+  /// visibility gate: a point seen from the far side of a thin wall must not match the
+  /// near face, 0.2 m away and perfectly planar, that the map holds from the other room.
+  std::optional<PlaneMatch> associate(const Eigen::Vector3d& x_W,
+                                      const std::optional<Eigen::Vector3d>& viewpoint_W = std::nullopt) const;
+  /// associate() for a batch seen from one viewpoint. num_threads > 1 splits the batch over
+  /// the TBB worker threads of the caller's task arena (the answer is identical to the
+  /// serial one); queries are visited in cell order.
+  std::vector<std::optional<PlaneMatch>> associate(const std::vector<Eigen::Vector3d>& x_W, int num_threads = 1,
+                                                   const std::optional<Eigen::Vector3d>& viewpoint_W = std::nullopt) const;
 
   /// All stored points (copy; for tests, visualisation).
   std::vector<Eigen::Vector3d> points() const;
@@ -89,6 +101,7 @@ class LocalMap {
   std::vector<Key> cell_keys_;
   detail::FlatKeyIndex index_;     ///< key -> position in cells_
   std::vector<Eigen::Vector3f> pool_;
+  std::vector<Eigen::Vector3f> pool_view_;  ///< per pool_ entry: unit direction point -> sensor
   std::vector<std::uint32_t> free_slots_;
   std::size_t num_points_ = 0;
 };

@@ -251,3 +251,66 @@ TEST_CASE("default options of every frontend stage are valid; bad ones say why",
   r.delta_v_mps = 0.0;
   CHECK_FALSE(r.isValid(&why));
 }
+
+TEST_CASE("plane association: the visibility gate keeps a thin wall's faces apart", "[frontend][map]") {
+  // A 0.2 m thick wall in the plane y = 0: the south face (y = -0.1) seen from the south
+  // room, later the north face (y = +0.1) from the north room.
+  std::mt19937_64 rng(31);
+  std::vector<Eigen::Vector3d> south, north;
+  syn::addPatch(&south, {-3, -0.1, 0}, {6, 0, 0}, {0, 0, 3}, 3000, 0.002, rng);
+  syn::addPatch(&north, {-3, 0.1, 0}, {6, 0, 0}, {0, 0, 3}, 3000, 0.002, rng);
+  const Eigen::Vector3d view_s(0, -3, 1.5), view_n(0, 3, 1.5);
+  LocalMap map;
+  map.insert(south, view_s);
+  const Eigen::Vector3d q_north(0.3, 0.1, 1.2);  // a point on the north face
+
+  // Without a viewpoint the north point matches the south face: planar, 0.2 m away.
+  const auto blind = map.associate(q_north);
+  REQUIRE(blind.has_value());
+  CHECK(std::abs(blind->n_W.dot(q_north - blind->q_W)) == Approx(0.2).margin(0.01));
+  // Seen from the north room it is behind the south face: rejected.
+  CHECK_FALSE(map.associate(q_north, view_n).has_value());
+  // A point in front of the south face seen from the south still matches.
+  const Eigen::Vector3d q_south(0.3, -0.12, 1.2);
+  const auto front = map.associate(q_south, view_s);
+  REQUIRE(front.has_value());
+  CHECK(std::abs(front->n_W.y()) > 0.99);
+  // The batch path applies the same gate.
+  const auto batch = map.associate(std::vector<Eigen::Vector3d>{q_north, q_south}, 1, view_n);
+  CHECK_FALSE(batch[0].has_value());
+  CHECK_FALSE(batch[1].has_value());  // the south face seen from the north: also behind it
+
+  // After the north face is inserted (cells the south face filled to max_points_per_cell
+  // keep only a few of its points), the north point matches the north face or nothing,
+  // never the south face.
+  map.insert(north, view_n);
+  const auto found = map.associate(q_north, view_n);
+  if (found) CHECK(std::abs(found->n_W.dot(q_north - found->q_W)) < 0.02);
+  // With room for both faces and a wall thicker than the map spacing, the north face is
+  // found from the north; from the south the same point is behind the south face.
+  LocalMapOptions roomy;
+  roomy.max_points_per_cell = 64;
+  std::vector<Eigen::Vector3d> north_far;
+  syn::addPatch(&north_far, {-3, 0.4, 0}, {6, 0, 0}, {0, 0, 3}, 3000, 0.002, rng);
+  LocalMap both(roomy);
+  both.insert(south, view_s);
+  both.insert(north_far, view_n);
+  const Eigen::Vector3d q_far(0.3, 0.41, 1.2);
+  const auto found2 = both.associate(q_far, view_n);
+  REQUIRE(found2.has_value());
+  CHECK(std::abs(found2->n_W.dot(q_far - found2->q_W)) < 0.03);
+  CHECK_FALSE(both.associate(Eigen::Vector3d(0.3, -0.09, 1.2), view_n).has_value());
+  // Grazing views decide nothing: a floor seen edge-on is still usable.
+  LocalMap floor;
+  std::vector<Eigen::Vector3d> f;
+  syn::addPatch(&f, {-3, -3, 0}, {6, 0, 0}, {0, 6, 0}, 4000, 0.002, rng);
+  floor.insert(f, Eigen::Vector3d(0, 0, 1.0));
+  CHECK(floor.associate(Eigen::Vector3d(0.5, 0.5, 0.01), Eigen::Vector3d(0, 0, 1.0)).has_value());
+  CHECK(floor.associate(Eigen::Vector3d(2.5, 0.5, 0.01), Eigen::Vector3d(-60, 0, 0.05)).has_value());
+  // Switched off, the gate lets the far-face match through again.
+  LocalMapOptions off;
+  off.visibility_check = false;
+  LocalMap ungated(off);
+  ungated.insert(south, view_s);
+  CHECK(ungated.associate(q_north, view_n).has_value());
+}
