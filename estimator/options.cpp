@@ -85,6 +85,8 @@ bool Options::is_valid(std::string* why) const {
   if (min_plane_matches < 1) return fail(why, "min_plane_matches", "must be >= 1");
   if (max_plane_residuals < min_plane_matches)
     return fail(why, "max_plane_residuals", "must be >= min_plane_matches");
+  if (map_max_points_per_cell < 5 || map_max_points_per_cell > 1000)
+    return fail(why, "map_max_points_per_cell", "must be in [5, 1000]");
   if (min_normals < 3) return fail(why, "min_normals", "must be >= 3");
   if (max_normal_samples < min_normals)
     return fail(why, "max_normal_samples", "must be >= min_normals");

@@ -77,6 +77,7 @@ struct Options {
   int min_plane_matches = 30;      ///< below: RIO for the window
   double map_voxel_m = 0.2;        ///< local-map voxel size
   double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
+  int map_max_points_per_cell = 20;  ///< bound per 1 m map cell (frontend::LocalMapOptions)
   /// Plane association's visibility gate (frontend::LocalMapOptions): a scan point must not
   /// match map points seen from the other side of their surface (a thin wall's far face).
   bool map_visibility_check = true;
