@@ -127,6 +127,7 @@ struct Estimator::Impl {
     m.radius_m = o.map_radius_m;
     m.min_point_spacing_m = o.map_voxel_m;
     m.visibility_check = o.map_visibility_check;
+    m.max_plane_curvature = o.map_max_plane_curvature;
     m.max_points_per_cell = static_cast<std::size_t>(o.map_max_points_per_cell);
     return m;
   }

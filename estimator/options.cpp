@@ -85,6 +85,8 @@ bool Options::is_valid(std::string* why) const {
   if (min_plane_matches < 1) return fail(why, "min_plane_matches", "must be >= 1");
   if (max_plane_residuals < min_plane_matches)
     return fail(why, "max_plane_residuals", "must be >= min_plane_matches");
+  if (!(map_max_plane_curvature >= 0.0 && map_max_plane_curvature <= 1.0 / 3.0))
+    return fail(why, "map_max_plane_curvature", "must be in [0, 1/3] (0 = no limit)");
   if (map_max_points_per_cell < 5 || map_max_points_per_cell > 1000)
     return fail(why, "map_max_points_per_cell", "must be in [5, 1000]");
   if (min_normals < 3) return fail(why, "min_normals", "must be >= 3");

@@ -77,6 +77,10 @@ struct Options {
   int min_plane_matches = 30;      ///< below: RIO for the window
   double map_voxel_m = 0.2;        ///< local-map voxel size
   double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
+  /// Plane association: l_min / trace of the fit's covariance; 0 = none (DESIGN.md 5.7 has
+  /// only the 0.1 m distance gate). 0.02 measured: building and corridor_loop ATE -40 %,
+  /// tunnel -25 %, park +15 % (curved trunks are rejected); off by default.
+  double map_max_plane_curvature = 0.0;
   int map_max_points_per_cell = 20;  ///< bound per 1 m map cell (frontend::LocalMapOptions)
   /// Plane association's visibility gate (frontend::LocalMapOptions): a scan point must not
   /// match map points seen from the other side of their surface (a thin wall's far face).

@@ -48,6 +48,7 @@ bool LocalMapOptions::isValid(std::string* why) const {
   if (!(max_knn_dist_m > 0.0)) return fail("max_knn_dist_m must be > 0");
   if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
   if (!(visibility_min_cos >= 0.0 && visibility_min_cos < 1.0)) return fail("visibility_min_cos in [0, 1)");
+  if (!(max_plane_curvature >= 0.0 && max_plane_curvature <= 1.0 / 3.0)) return fail("max_plane_curvature in [0, 1/3]");
   return true;
 }
 
@@ -254,6 +255,7 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W,
   es.computeDirect(C);
   const Eigen::Vector3d ev = es.eigenvalues();
   if (!(ev(2) > 0.0) || ev(1) < options_.min_in_plane_ratio * ev(2)) return std::nullopt;
+  if (options_.max_plane_curvature > 0.0 && ev(0) > options_.max_plane_curvature * ev.sum()) return std::nullopt;
   const Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
   for (std::size_t i = 0; i < top.n; ++i)
     if (std::abs(n.dot(top.p[i]->cast<double>() - c)) > options_.max_plane_dist_m) return std::nullopt;

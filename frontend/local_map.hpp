@@ -30,6 +30,10 @@ struct LocalMapOptions {
   double max_knn_dist_m = 1.0;         ///< [m] the k-th neighbour must be this close
   double max_plane_dist_m = 0.1;       ///< [m] max |n^T (m_i - q)| of the fit
   double min_in_plane_ratio = 0.01;    ///< l_mid / l_max of the fit covariance (rejects lines)
+  /// l_min / (l_0 + l_1 + l_2) of the fit's covariance; 0 = no limit (the default: DESIGN.md
+  /// 5.7 has only the distance gate). Rejects fits across an edge that the 0.1 m distance
+  /// gate passes, and curved patches too (see the notes of issue 5 for the trade-off).
+  double max_plane_curvature = 0.0;
   /// Visibility gate of associate() when given a viewpoint: a plane is rejected when the
   /// viewpoint lies behind the side its points were seen from, or when its points were seen
   /// from both sides (both faces of a thin wall). Sides count only where the cosine between

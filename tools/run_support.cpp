@@ -56,7 +56,7 @@ bool load_options_node(const std::string& path, const YAML::Node& root, estimato
   TRAIL_D(cond_max) TRAIL_D(eta) TRAIL_D(sphericity_floor) TRAIL_D(gamma_max) TRAIL_I(min_normals) TRAIL_D(min_range_m) TRAIL_D(max_range_m)
   TRAIL_D(normal_voxel_m) TRAIL_I(max_normal_samples) TRAIL_I(max_normal_support)
   TRAIL_D(residual_voxel_m) TRAIL_I(max_plane_residuals)
-  TRAIL_I(min_plane_matches) TRAIL_D(map_voxel_m) TRAIL_D(map_radius_m) TRAIL_B(map_visibility_check) TRAIL_I(map_max_points_per_cell) TRAIL_I(ri_max_iterations)
+  TRAIL_I(min_plane_matches) TRAIL_D(map_voxel_m) TRAIL_D(map_radius_m) TRAIL_B(map_visibility_check) TRAIL_I(map_max_points_per_cell) TRAIL_D(map_max_plane_curvature) TRAIL_I(ri_max_iterations)
   TRAIL_I(association_rounds) TRAIL_D(reassociation_move_m) TRAIL_I(lm_iterations_per_round) TRAIL_D(relative_cost_tolerance)
   TRAIL_D(step_tolerance) TRAIL_I(num_threads) TRAIL_D(still_duration_s)
   TRAIL_D(still_max_gyro_rads) TRAIL_D(still_max_acc_std_mps2)

@@ -314,3 +314,34 @@ TEST_CASE("plane association: the visibility gate keeps a thin wall's faces apar
   ungated.insert(south, view_s);
   CHECK(ungated.associate(q_north, view_n).has_value());
 }
+
+TEST_CASE("plane association: the optional curvature gate rejects fits across an edge", "[frontend][map]") {
+  // A floor (z = 0, x < 0) meeting a wall (x = 0): a query at the edge draws neighbours
+  // from both. The fit is tilted but within the 0.1 m distance gate (max 0.022 m here, its
+  // curvature 0.029); max_plane_curvature 0.01 rejects it.
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 11; ++j) pts.emplace_back(-0.1 * i - 0.05, 0.1 * j, 0.0);
+  for (int k = 0; k < 3; ++k)
+    for (int j = 0; j < 11; ++j) pts.emplace_back(0.0, 0.1 * j + 0.05, 0.05 + 0.1 * k);
+  LocalMapOptions o;
+  o.min_point_spacing_m = 0.05;
+  o.max_points_per_cell = 200;  // keep every point of this small scene
+  const Eigen::Vector3d view(-2, 0.5, 1);
+  LocalMap plain(o);
+  plain.insert(pts, view);
+  const Eigen::Vector3d q(-0.06, 0.52, 0.06);
+  REQUIRE(plain.associate(q).has_value());
+  o.max_plane_curvature = 0.01;
+  LocalMap gated(o);
+  gated.insert(pts, view);
+  CHECK_FALSE(gated.associate(q).has_value());
+  // Flat patches of the floor and of the wall still pass the same gate.
+  CHECK(gated.associate(Eigen::Vector3d(-0.4, 0.5, 0.0)).has_value());
+  CHECK(gated.associate(Eigen::Vector3d(0.0, 0.5, 0.2)).has_value());
+  LocalMapOptions bad;
+  bad.max_plane_curvature = 0.5;
+  std::string why;
+  CHECK_FALSE(bad.isValid(&why));
+  CHECK(why.find("max_plane_curvature") != std::string::npos);
+}
