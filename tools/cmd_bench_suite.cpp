@@ -63,6 +63,9 @@ struct SuiteArgs {
   // The LOS-noise (errors-in-variables) Doppler correction variants, beyond the paper:
   // fixed and full with Options::doppler_los_sigma_* set (both 0 = not run).
   double los_sigma_el_deg = 4.0, los_sigma_az_deg = 1.0;
+  // lio, fixed and full with the plane association's curvature gate
+  // (Options::map_max_plane_curvature), beyond DESIGN.md 5.7 (0 = not run).
+  double plane_curvature = 0.02;
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
@@ -170,6 +173,7 @@ struct Variant {
   double eta = kDefaultEta;
   double gamma_max = 0.0;  // Options::gamma_max
   double los_el = 0.0, los_az = 0.0;  // Options::doppler_los_sigma_* [rad]
+  double plane_curvature = 0.0;       // Options::map_max_plane_curvature
 };
 
 std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) {
@@ -186,6 +190,11 @@ std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) 
     const double el = a.los_sigma_el_deg * M_PI / 180.0, az = a.los_sigma_az_deg * M_PI / 180.0;
     v.push_back({"fixed_eiv", Mode::kFixed, 1.0, kDefaultEta, 0.0, el, az});
     v.push_back({"full_eiv", Mode::kFull, 1.0, kDefaultEta, 0.0, el, az});
+  }
+  if (a.plane_curvature > 0.0) {
+    for (auto [label, mode] : {std::pair{"lio_curv", Mode::kLio}, std::pair{"fixed_curv", Mode::kFixed},
+                               std::pair{"full_curv", Mode::kFull}})
+      v.push_back({label, mode, 1.0, kDefaultEta, 0.0, 0.0, 0.0, a.plane_curvature});
   }
   if (scene == a.eta_scene) {
     for (double e : a.etas)
@@ -312,6 +321,7 @@ TaskResult run_task(const std::string& scene_name, std::uint64_t seed, const Sui
     o.gamma_max = v.gamma_max;
     o.doppler_los_sigma_el_rad = v.los_el;
     o.doppler_los_sigma_az_rad = v.los_az;
+    o.map_max_plane_curvature = v.plane_curvature;
     o.num_threads = 1;
     ests.push_back(std::make_unique<estimator::Estimator>(o, sim->calibration()));
     ptrs.push_back(ests.back().get());
@@ -741,6 +751,31 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   }
   js << "  ]},\n";
 
+  // ---- Table 4d: the plane association's curvature gate, beyond DESIGN.md 5.7
+  js << "  \"plane_curvature_gate\": {\"max_plane_curvature\": " << num(a.plane_curvature) << ", \"rows\": [\n";
+  if (a.plane_curvature > 0.0) {
+    md << "\n### Table 4d — plane association with the curvature gate (option `map_max_plane_curvature` = "
+       << k_label(a.plane_curvature)
+       << ", beyond DESIGN.md 5.7; default off), ATE [m], mean over seeds\n\n";
+    md << "| scene | lio | lio, gated | fixed | fixed, gated | full | full, gated | gated full / fixed | "
+          "gated full / lio |\n|---|---|---|---|---|---|---|---|---|\n";
+    for (std::size_t si = 0; si < scenes.size(); ++si) {
+      const auto& sc = scenes[si];
+      const Agg lio = R.agg(sc, "lio"), lc = R.agg(sc, "lio_curv"), fx = R.agg(sc, "fixed"),
+                fxc = R.agg(sc, "fixed_curv"), full = R.agg(sc, "full"), fc = R.agg(sc, "full_curv");
+      md << "| " << sc << " | " << sig3(lio.ate) << mark(lio) << " | " << sig3(lc.ate) << mark(lc) << " | "
+         << sig3(fx.ate) << mark(fx) << " | " << sig3(fxc.ate) << mark(fxc) << " | " << sig3(full.ate)
+         << mark(full) << " | " << sig3(fc.ate) << mark(fc) << " | " << fixed(fc.ate / fxc.ate, 3) << " | "
+         << fixed(fc.ate / lc.ate, 3) << " |\n";
+      js << "    {\"scene\": " << json_str(sc) << ", \"lio_ate_m\": " << num(lio.ate)
+         << ", \"lio_gated_ate_m\": " << num(lc.ate) << ", \"fixed_ate_m\": " << num(fx.ate)
+         << ", \"fixed_gated_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
+         << ", \"full_gated_ate_m\": " << num(fc.ate) << ", \"full_gated_rte_m_per_m\": " << num(fc.rte)
+         << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
+    }
+  }
+  js << "  ]},\n";
+
   // ---- Table 5
   md << "\n### Table 5 — runtime per stage (`full`, ms per scan, median / p99 over post-start-up scans)\n\n";
   md << "CPU: " << cpu << ", " << hw << " hardware threads; one estimator thread (num_threads 1); 20k raw LiDAR "
@@ -1007,6 +1042,11 @@ void add_bench_suite_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--los-sigma-az-deg", a->los_sigma_az_deg, "azimuth sigma of that correction")
       ->check(CLI::Range(0.0, 20.0))
+      ->capture_default_str();
+  cmd->add_option("--plane-curvature", a->plane_curvature,
+                  "also run lio, fixed and full with the plane association's curvature gate at this "
+                  "(beyond DESIGN.md 5.7; 0 = skip)")
+      ->check(CLI::Range(0.0, 1.0 / 3.0))
       ->capture_default_str();
   cmd->add_option("--eta-scene", a->eta_scene, "scene of the eta table")->capture_default_str();
   cmd->add_option("--commit", a->commit,
