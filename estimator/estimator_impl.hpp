@@ -101,6 +101,17 @@ struct Estimator::Impl {
   Vector3d sign_v_W = Vector3d::Zero();
   void check_doppler_sign(const sensors::RadarFrame& f,
                           const std::vector<const sensors::ImuSample*>& imu_w);
+  /// A detection kept by the radar filter: its frame's time, LOS (radar frame), Doppler.
+  struct DopplerObs {
+    double t;
+    Vector3d l_R;
+    double doppler;
+  };
+  /// The window's radar inliers (DESIGN.md 5 step 2); counts go to diag, a re-acquisition
+  /// by RANSAC after a locked-out gate to *gate_note.
+  std::vector<DopplerObs> filter_radar(const std::vector<sensors::RadarFrame>& frames,
+                                       const std::vector<const sensors::ImuSample*>& imu_w,
+                                       ScanDiagnostics* diag, std::string* gate_note);
 
   Matrix3d anchor_R0_ = Matrix3d::Identity();  ///< R(t0) at start-up (yaw anchor)
   Vector3d bias_init_g_ = Vector3d::Zero();     ///< b_g from the still period

@@ -20,16 +20,88 @@ namespace {
 /// residual of window k touches a control point an earlier window marginalised.
 bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
 
-struct DopplerObs {
-  double t;
-  Eigen::Vector3d l_R;
-  double doppler;
-};
-
 struct PlanePoint {
   double t;
   Eigen::Vector3d p_L;
 };
+
+/// IMU gap pseudo-sample: the motion prior p'' ~ 0 and omega ~ the last gyro sample.
+struct GapSample {
+  double t;
+  Vector3d gyro;
+};
+
+/// The window's IMU samples, half-open [t_a, t_b), and the pseudo-samples that bridge its
+/// gaps: samples farther apart than imu_gap_s (counting the samples just outside the
+/// window) get one every 10 ms, otherwise those control points are free along any
+/// direction LiDAR and radar leave weak.
+struct ImuWindow {
+  std::vector<const sensors::ImuSample*> samples;
+  std::vector<GapSample> gaps;
+  double gap_total_s = 0.0;  ///< length of the window covered by gaps
+};
+
+ImuWindow collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, double t_b, double imu_gap_s) {
+  ImuWindow w;
+  for (const auto& m : imu)
+    if (in_span(m.t, t_a, t_b)) w.samples.push_back(&m);
+  const sensors::ImuSample* before = nullptr;
+  const sensors::ImuSample* after = nullptr;
+  for (const auto& m : imu) {
+    if (m.t < t_a) before = &m;
+    if (m.t >= t_b) {
+      after = &m;
+      break;
+    }
+  }
+  std::vector<const sensors::ImuSample*> seq;
+  if (before) seq.push_back(before);
+  seq.insert(seq.end(), w.samples.begin(), w.samples.end());
+  auto add_gap = [&](double g0, double g1, const Vector3d& gyro) {
+    const double lo = std::max(g0, t_a), hi = std::min(g1, t_b);
+    if (hi <= lo) return;
+    w.gap_total_s += hi - lo;
+    constexpr double kStep = 0.01;
+    for (double t = g0 + kStep; t < g1 - 1e-6; t += kStep)
+      if (in_span(t, t_a, t_b)) w.gaps.push_back({t, gyro});
+  };
+  for (std::size_t i = 1; i < seq.size(); ++i)
+    if (seq[i]->t - seq[i - 1]->t > imu_gap_s) add_gap(seq[i - 1]->t, seq[i]->t, seq[i - 1]->gyro);
+  const double t_next = after ? after->t : t_b;
+  if (!seq.empty() && t_next - seq.back()->t > imu_gap_s) add_gap(seq.back()->t, t_next, seq.back()->gyro);
+  return w;
+}
+
+/// DESIGN.md 5 "Degraded input": the mode the window ran in and, when degraded, its status
+/// and reason.
+void classify_window(const Options& opt, bool first, bool lidar_on, bool radar_on, ScanDiagnostics* diag) {
+  if (first) {
+    diag->window_mode = "startup";
+  } else if (lidar_on && radar_on) {
+    diag->window_mode = to_string(opt.mode);
+  } else if (lidar_on) {
+    diag->window_mode = "lio";
+    if (opt.mode != Mode::kLio) {
+      diag->status = "degraded_lio";
+      diag->message = "fewer than " + std::to_string(opt.min_radar_inliers) + " radar inliers";
+    }
+  } else if (radar_on) {
+    diag->window_mode = "rio";
+    if (opt.mode != Mode::kRio) {
+      diag->status = "degraded_rio";
+      diag->message = "fewer than " + std::to_string(opt.min_plane_matches) + " plane matches";
+    }
+  } else {
+    diag->window_mode = "imu";
+    diag->status = "imu_only";
+    diag->message = "no radar inliers and no plane matches: IMU + prior only";
+  }
+}
+
+/// Prepends `text` to a diagnostics message ("text; old" or just "text").
+void prepend_message(std::string* message, const std::string& text) {
+  *message = message->empty() ? text : text + "; " + *message;
+}
 
 }  // namespace
 
@@ -186,6 +258,64 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   if (counters.doppler_sign_agree + counters.doppler_sign_flipped >= kVotes) conclude();
 }
 
+// DESIGN.md 5 step 2 (a deliberate refinement of the paper): keep a detection when its
+// Doppler is within delta_v of v_R predicted on the IMU-propagated spline at the frame's
+// own time; RANSAC ego-velocity when no usable prediction exists.
+std::vector<Estimator::Impl::DopplerObs> Estimator::Impl::filter_radar(
+    const std::vector<sensors::RadarFrame>& frames, const std::vector<const sensors::ImuSample*>& imu_w,
+    ScanDiagnostics* diag, std::string* gate_note) {
+  const bool use_radar_mode = opt.mode != Mode::kLio;
+  // A gate that rejected (nearly) everything for kGateLockout windows in a row while the
+  // radar saw plenty means the prediction, not the radar, is wrong: re-acquire by RANSAC
+  // — only once the Doppler sign check has concluded the sign is right: a flipped sign also
+  // empties the gate, and RANSAC on flipped Doppler would carry the estimate backwards.
+  constexpr int kGateLockout = 3;
+  const bool gate_locked =
+      gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned;
+  std::vector<DopplerObs> dop;
+  for (const auto& f : frames) {
+    diag->radar_points += int(f.detections.size());
+    frontend::RadarFilterResult fr;
+    if (velocity_prior_ok && traj->contains(f.t) && !gate_locked) {
+      frontend::RadarFilterOptions ro;
+      ro.delta_v_mps = opt.delta_v_mps;
+      const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
+      if (!sign_check_done) check_doppler_sign(f, imu_w);
+      fr = frontend::filterByVelocity(f.detections, v_pred, ro);
+    } else {
+      frontend::EgoVelocityOptions eo;
+      eo.inlier_threshold_mps = opt.ransac_threshold_mps;
+      const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, rng, eo);
+      diag->radar_ransac = true;
+      if (ev.ok) {
+        for (std::size_t j : ev.inliers) {
+          Eigen::Vector3d l;
+          if (frontend::lineOfSight(f.detections[j], 1e-3, &l)) {
+            fr.inliers.push_back(j);
+            fr.los_R.push_back(l);
+          }
+        }
+      }
+    }
+    for (std::size_t k = 0; k < fr.inliers.size(); ++k)
+      dop.push_back({f.t, fr.los_R[k], f.detections[fr.inliers[k]].doppler});
+  }
+  diag->radar_inliers = int(dop.size());
+  counters.radar_frames_used += std::int64_t(frames.size());
+  if (gate_locked) {
+    *gate_note = "radar gate rejected " + std::to_string(gate_miss_windows) +
+                 " windows in a row: re-acquired by RANSAC";
+    gate_miss_windows = 0;
+  } else if (!diag->radar_ransac && use_radar_mode &&
+             diag->radar_points >= 4 * opt.min_radar_inliers &&
+             int(dop.size()) < opt.min_radar_inliers) {
+    ++gate_miss_windows;
+  } else {
+    gate_miss_windows = 0;
+  }
+  return dop;
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -208,46 +338,9 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const int s_a = traj->rot.segment(t_a).s;
 
   // Window data, half-open [t_a, t_b).
-  std::vector<const sensors::ImuSample*> imu_w;
-  for (const auto& m : imu)
-    if (in_span(m.t, t_a, t_b)) imu_w.push_back(&m);
-  // IMU gaps inside the window (samples farther apart than imu_gap_s, counting the samples
-  // just outside it): pseudo-samples every 10 ms hold the motion there (p'' ~ 0, omega ~ the
-  // last gyro sample), otherwise those control points are free along any direction LiDAR
-  // and radar leave weak.
-  struct GapSample {
-    double t;
-    Vector3d gyro;
-  };
-  std::vector<GapSample> gap_samples;
-  double gap_total = 0.0;
-  {
-    const sensors::ImuSample* before = nullptr;
-    const sensors::ImuSample* after = nullptr;
-    for (const auto& m : imu) {
-      if (m.t < t_a) before = &m;
-      if (m.t >= t_b) {
-        after = &m;
-        break;
-      }
-    }
-    std::vector<const sensors::ImuSample*> seq;
-    if (before) seq.push_back(before);
-    seq.insert(seq.end(), imu_w.begin(), imu_w.end());
-    auto add_gap = [&](double g0, double g1, const Vector3d& gyro) {
-      const double lo = std::max(g0, t_a), hi = std::min(g1, t_b);
-      if (hi <= lo) return;
-      gap_total += hi - lo;
-      constexpr double kStep = 0.01;
-      for (double t = g0 + kStep; t < g1 - 1e-6; t += kStep)
-        if (in_span(t, t_a, t_b)) gap_samples.push_back({t, gyro});
-    };
-    for (std::size_t i = 1; i < seq.size(); ++i)
-      if (seq[i]->t - seq[i - 1]->t > opt.imu_gap_s) add_gap(seq[i - 1]->t, seq[i]->t, seq[i - 1]->gyro);
-    const double t_next = after ? after->t : t_b;
-    if (!seq.empty() && t_next - seq.back()->t > opt.imu_gap_s)
-      add_gap(seq.back()->t, t_next, seq.back()->gyro);
-  }
+  const ImuWindow iw = collect_imu_window(imu, t_a, t_b, opt.imu_gap_s);
+  const std::vector<const sensors::ImuSample*>& imu_w = iw.samples;
+  const std::vector<GapSample>& gap_samples = iw.gaps;
 
   std::vector<sensors::RadarFrame> frames;
   while (!radar.empty() && radar.front().t < t_b) {
@@ -256,57 +349,9 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   }
   diag.radar_frames = int(frames.size());
 
-  // 2. Radar outlier filter: predicted v_R on the IMU-propagated spline at each frame's own
-  // time; RANSAC ego-velocity when no usable prediction exists.
-  // A gate that rejected (nearly) everything for kGateLockout windows in a row while the
-  // radar saw plenty means the prediction, not the radar, is wrong: re-acquire by RANSAC
-  // — only once the Doppler sign check has concluded the sign is right: a flipped sign also
-  // empties the gate, and RANSAC on flipped Doppler would carry the estimate backwards.
-  constexpr int kGateLockout = 3;
-  const bool gate_locked =
-      gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned;
+  // 2. Radar outlier filter.
   std::string gate_note;
-  std::vector<DopplerObs> dop;
-  for (const auto& f : frames) {
-    diag.radar_points += int(f.detections.size());
-    frontend::RadarFilterResult fr;
-    if (velocity_prior_ok && traj->contains(f.t) && !gate_locked) {
-      frontend::RadarFilterOptions ro;
-      ro.delta_v_mps = opt.delta_v_mps;
-      const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
-      if (!sign_check_done) check_doppler_sign(f, imu_w);
-      fr = frontend::filterByVelocity(f.detections, v_pred, ro);
-    } else {
-      frontend::EgoVelocityOptions eo;
-      eo.inlier_threshold_mps = opt.ransac_threshold_mps;
-      const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, rng, eo);
-      diag.radar_ransac = true;
-      if (ev.ok) {
-        for (std::size_t j : ev.inliers) {
-          Eigen::Vector3d l;
-          if (frontend::lineOfSight(f.detections[j], 1e-3, &l)) {
-            fr.inliers.push_back(j);
-            fr.los_R.push_back(l);
-          }
-        }
-      }
-    }
-    for (std::size_t k = 0; k < fr.inliers.size(); ++k)
-      dop.push_back({f.t, fr.los_R[k], f.detections[fr.inliers[k]].doppler});
-  }
-  diag.radar_inliers = int(dop.size());
-  counters.radar_frames_used += std::int64_t(frames.size());
-  if (gate_locked) {
-    gate_note = "radar gate rejected " + std::to_string(gate_miss_windows) +
-                " windows in a row: re-acquired by RANSAC";
-    gate_miss_windows = 0;
-  } else if (!diag.radar_ransac && use_radar_mode &&
-             diag.radar_points >= 4 * opt.min_radar_inliers &&
-             int(dop.size()) < opt.min_radar_inliers) {
-    ++gate_miss_windows;
-  } else {
-    gate_miss_windows = 0;
-  }
+  const std::vector<DopplerObs> dop = filter_radar(frames, imu_w, &diag, &gate_note);
   bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
 
   // Biases of this window; the previous window's biases are b_{k-1} in the prior.
@@ -648,27 +693,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   }
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
-  if (first) {
-    diag.window_mode = "startup";
-  } else if (lidar_on && radar_on) {
-    diag.window_mode = to_string(opt.mode);
-  } else if (lidar_on) {
-    diag.window_mode = "lio";
-    if (use_radar_mode) {
-      diag.status = "degraded_lio";
-      diag.message = "fewer than " + std::to_string(opt.min_radar_inliers) + " radar inliers";
-    }
-  } else if (radar_on) {
-    diag.window_mode = "rio";
-    if (opt.mode != Mode::kRio) {
-      diag.status = "degraded_rio";
-      diag.message = "fewer than " + std::to_string(opt.min_plane_matches) + " plane matches";
-    }
-  } else {
-    diag.window_mode = "imu";
-    diag.status = "imu_only";
-    diag.message = "no radar inliers and no plane matches: IMU + prior only";
-  }
+  classify_window(opt, first, lidar_on, radar_on, &diag);
 
   // With marginalize_doppler_nominal the prior sees the Doppler terms at the nominal w_R
   // (DESIGN.md 5.8's option): the same residuals at the solved state, scale 1. Only a
@@ -764,15 +789,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   if (!first && t_b - t_a > opt.gap_warn_s) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "window spans %.2f s: input gap bridged", t_b - t_a);
-    diag.message = diag.message.empty() ? std::string(buf) : std::string(buf) + "; " + diag.message;
+    prepend_message(&diag.message, buf);
   }
-  if (!gate_note.empty())
-    diag.message = diag.message.empty() ? gate_note : gate_note + "; " + diag.message;
-  if (gap_total > 0.0) {
+  if (!gate_note.empty()) prepend_message(&diag.message, gate_note);
+  if (iw.gap_total_s > 0.0) {
     char buf[112];
     std::snprintf(buf, sizeof buf, "IMU gap of %.3f s in this window: bridged by a motion prior",
-                  gap_total);
-    diag.message = diag.message.empty() ? std::string(buf) : std::string(buf) + "; " + diag.message;
+                  iw.gap_total_s);
+    prepend_message(&diag.message, buf);
   }
   ++counters.scans_processed;
   t_prev_end = t_b;
