@@ -48,6 +48,12 @@ struct BlockTag {
   int index = 0;
 };
 
+/// IMU gap pseudo-sample of a window: the motion prior p'' ~ 0 and omega ~ the last gyro
+/// sample before the gap.
+struct GapSample {
+  double t;
+  Eigen::Vector3d gyro;
+};
 }  // namespace detail
 struct Estimator::Impl {
   Options opt;
@@ -107,6 +113,16 @@ struct Estimator::Impl {
     Vector3d l_R;
     double doppler;
   };
+  /// What the residuals shared by a window's solves are built from (all views).
+  struct WindowInputs {
+    double t_a, t_b;
+    bool first;
+    const std::vector<const sensors::ImuSample*>& imu;
+    const std::vector<detail::GapSample>& gaps;
+    const std::vector<DopplerObs>& dop;
+    bool radar_on;
+  };
+  void add_base_residuals(solver::Problem& P, const WindowInputs& w, const std::vector<double>* doppler_scale);
   /// The window's radar inliers (DESIGN.md 5 step 2); counts go to diag, a re-acquisition
   /// by RANSAC after a locked-out gate to *gate_note.
   std::vector<DopplerObs> filter_radar(const std::vector<sensors::RadarFrame>& frames,

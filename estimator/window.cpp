@@ -25,12 +25,6 @@ struct PlanePoint {
   Eigen::Vector3d p_L;
 };
 
-/// IMU gap pseudo-sample: the motion prior p'' ~ 0 and omega ~ the last gyro sample.
-struct GapSample {
-  double t;
-  Vector3d gyro;
-};
-
 /// The window's IMU samples, half-open [t_a, t_b), and the pseudo-samples that bridge its
 /// gaps: samples farther apart than imu_gap_s (counting the samples just outside the
 /// window) get one every 10 ms, otherwise those control points are free along any
@@ -316,6 +310,102 @@ std::vector<Estimator::Impl::DopplerObs> Estimator::Impl::filter_radar(
   return dop;
 }
 
+// The residuals every solve of a window shares (DESIGN.md 5 steps 3 and 7): IMU, the IMU
+// gaps' motion prior, Doppler (scaled per detection by doppler_scale, or nominal), the weak
+// priors of new control points, the start-up anchors and the marginalisation prior with the
+// bias random walk. The window's biases are b_k; the previous window's are b_{k-1}.
+void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs& w,
+                                         const std::vector<double>* doppler_scale) {
+  const solver::BlockId id_bg = P.add_vector_block(&bg);
+  const solver::BlockId id_ba = P.add_vector_block(&ba);
+  for (const auto* m : w.imu) {
+    const int s = traj->rot.segment(m->t).s;
+    auto rot = spline_blocks(P, *traj, s, false);
+    rot.push_back(id_bg);
+    P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg), rot,
+                   solver::ResidualWeight(weights.gyro));
+    auto all = spline_blocks(P, *traj, s, true);
+    all.push_back(id_ba);
+    P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba), all,
+                   solver::ResidualWeight(weights.accel));
+  }
+  for (const GapSample& gs : w.gaps) {
+    const int s = traj->rot.segment(gs.t).s;
+    auto rot = spline_blocks(P, *traj, s, false);
+    rot.push_back(id_bg);
+    P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg), rot,
+                   solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
+    P.add_residual(make_accel_smoothness_factor(*traj, gs.t), spline_blocks(P, *traj, s, true),
+                   solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+  }
+  if (w.radar_on) {
+    const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
+    for (std::size_t j = 0; j < w.dop.size(); ++j) {
+      const int s = traj->rot.segment(w.dop[j].t).s;
+      const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
+      P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler),
+                     spline_blocks(P, *traj, s, true),
+                     solver::ResidualWeight(weights.doppler, sc,
+                                            solver::Loss::cauchy(opt.doppler_cauchy_scale)));
+      if (!eiv) continue;
+      // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
+      // at the true state, so sum w (r^2 - v_R^T Sigma_l v_R) is unbiased where sum w r^2
+      // shrinks v_R along directions the LOS barely spans (the radar's narrow elevation).
+      // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
+      // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
+      // negative weight, so no new Jacobian is needed.
+      for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
+                                                    opt.doppler_los_sigma_az_rad))
+        P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0),
+                       spline_blocks(P, *traj, s, true), solver::ResidualWeight(weights.doppler, -sc));
+    }
+  }
+  // A control point touched only near the end of its support (e.g. c_{s+3} by a sample a
+  // hair after a knot, basis weight ~u^3) is nearly unconstrained; the weak prior to its
+  // IMU-propagated value keeps it where the propagation put it instead of letting the solve
+  // move it freely along the near-null direction. It enters the prior once, when the point
+  // is marginalised or handed on.
+  {
+    const double w_r = 1.0 / (opt.new_cp_sigma_rot_rad * opt.new_cp_sigma_rot_rad);
+    const double w_p = 1.0 / (opt.new_cp_sigma_pos_m * opt.new_cp_sigma_pos_m);
+    for (std::size_t k = 0; k < new_cp_R.size(); ++k) {
+      const std::size_t i = new_cp_lo + k;
+      const solver::BlockId id_r = P.find_block(traj->rot.cp(i).data());
+      const solver::BlockId id_p = P.find_block(traj->pos.cp(i).data());
+      if (id_r >= 0)
+        P.add_residual(make_rotation_prior_factor(&traj->rot.cp(i), new_cp_R[k]), {id_r},
+                       solver::ResidualWeight(w_r));
+      if (id_p >= 0)
+        P.add_residual(make_bias_prior_factor(&traj->pos.cp(i), new_cp_p[k]), {id_p},
+                       solver::ResidualWeight(w_p));
+    }
+  }
+  const double T_k = std::max(w.t_b - w.t_a, 1e-3);
+  if (w.first || need_reanchor) {
+    const int s0 = traj->rot.segment(w.t_a).s;
+    const double w_anchor = 1.0 / (opt.anchor_sigma * opt.anchor_sigma);
+    const Vector3d p0 = w.first ? Vector3d::Zero() : traj->pos.position(w.t_a);
+    const Matrix3d R_ref = w.first ? anchor_R0_ : traj->rot.rotation(w.t_a);
+    P.add_residual(make_anchor_factor(*traj, w.t_a, p0, R_ref), spline_blocks(P, *traj, s0, true),
+                   solver::ResidualWeight(w.first ? w_anchor : 1e6));
+    const Vector3d bg0 = w.first ? bias_init_g_ : bg;
+    const Vector3d ba0 = w.first ? Vector3d::Zero() : ba;
+    P.add_residual(make_bias_prior_factor(&bg, bg0), {id_bg},
+                   solver::ResidualWeight(1.0 / std::pow(opt.gyro_bias_prior_sigma, 2)));
+    P.add_residual(make_bias_prior_factor(&ba, ba0), {id_ba},
+                   solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
+  }
+  if (!w.first && !prior.empty()) {
+    prior.add_to(P);
+    const solver::BlockId id_bgp = P.add_vector_block(&bg_prev);
+    const solver::BlockId id_bap = P.add_vector_block(&ba_prev);
+    P.add_residual(make_bias_walk_factor(&bg, &bg_prev), {id_bg, id_bgp},
+                   solver::ResidualWeight(1.0 / (weights.gyro_bias_rw_density2 * T_k)));
+    P.add_residual(make_bias_walk_factor(&ba, &ba_prev), {id_ba, id_bap},
+                   solver::ResidualWeight(1.0 / (weights.accel_bias_rw_density2 * T_k)));
+  }
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -352,98 +442,11 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 2. Radar outlier filter.
   std::string gate_note;
   const std::vector<DopplerObs> dop = filter_radar(frames, imu_w, &diag, &gate_note);
-  bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
+  const bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
 
-  // Biases of this window; the previous window's biases are b_{k-1} in the prior.
+  const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
   auto add_base = [&](solver::Problem& P, const std::vector<double>* doppler_scale) {
-    const solver::BlockId id_bg = P.add_vector_block(&bg);
-    const solver::BlockId id_ba = P.add_vector_block(&ba);
-    for (const auto* m : imu_w) {
-      const int s = traj->rot.segment(m->t).s;
-      auto rot = spline_blocks(P, *traj, s, false);
-      rot.push_back(id_bg);
-      P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg), rot,
-                     solver::ResidualWeight(weights.gyro));
-      auto all = spline_blocks(P, *traj, s, true);
-      all.push_back(id_ba);
-      P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba), all,
-                     solver::ResidualWeight(weights.accel));
-    }
-    for (const GapSample& gs : gap_samples) {
-      const int s = traj->rot.segment(gs.t).s;
-      auto rot = spline_blocks(P, *traj, s, false);
-      rot.push_back(id_bg);
-      P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg), rot,
-                     solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
-      P.add_residual(make_accel_smoothness_factor(*traj, gs.t), spline_blocks(P, *traj, s, true),
-                     solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
-    }
-    if (radar_on) {
-      const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
-      for (std::size_t j = 0; j < dop.size(); ++j) {
-        const int s = traj->rot.segment(dop[j].t).s;
-        const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
-        P.add_residual(make_doppler_factor(*traj, dop[j].t, T_I_R, dop[j].l_R, dop[j].doppler),
-                       spline_blocks(P, *traj, s, true),
-                       solver::ResidualWeight(weights.doppler, sc,
-                                              solver::Loss::cauchy(opt.doppler_cauchy_scale)));
-        if (!eiv) continue;
-        // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
-        // at the true state, so sum w (r^2 - v_R^T Sigma_l v_R) is unbiased where sum w r^2
-        // shrinks v_R along directions the LOS barely spans (the radar's narrow elevation).
-        // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
-        // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
-        // negative weight, so no new Jacobian is needed.
-        for (const Vector3d& u : los_noise_directions(dop[j].l_R, opt.doppler_los_sigma_el_rad,
-                                                      opt.doppler_los_sigma_az_rad))
-          P.add_residual(make_doppler_factor(*traj, dop[j].t, T_I_R, u, 0.0),
-                         spline_blocks(P, *traj, s, true), solver::ResidualWeight(weights.doppler, -sc));
-      }
-    }
-    // A control point touched only near the end of its support (e.g. c_{s+3} by a sample a
-    // hair after a knot, basis weight ~u^3) is nearly unconstrained; the weak prior to its
-    // IMU-propagated value keeps it where the propagation put it instead of letting the solve
-    // move it freely along the near-null direction. It enters the prior once, when the point
-    // is marginalised or handed on.
-    {
-      const double w_r = 1.0 / (opt.new_cp_sigma_rot_rad * opt.new_cp_sigma_rot_rad);
-      const double w_p = 1.0 / (opt.new_cp_sigma_pos_m * opt.new_cp_sigma_pos_m);
-      for (std::size_t k = 0; k < new_cp_R.size(); ++k) {
-        const std::size_t i = new_cp_lo + k;
-        const solver::BlockId id_r = P.find_block(traj->rot.cp(i).data());
-        const solver::BlockId id_p = P.find_block(traj->pos.cp(i).data());
-        if (id_r >= 0)
-          P.add_residual(make_rotation_prior_factor(&traj->rot.cp(i), new_cp_R[k]), {id_r},
-                         solver::ResidualWeight(w_r));
-        if (id_p >= 0)
-          P.add_residual(make_bias_prior_factor(&traj->pos.cp(i), new_cp_p[k]), {id_p},
-                         solver::ResidualWeight(w_p));
-      }
-    }
-    const double T_k = std::max(t_b - t_a, 1e-3);
-    if (first || need_reanchor) {
-      const int s0 = traj->rot.segment(t_a).s;
-      const double w_anchor = 1.0 / (opt.anchor_sigma * opt.anchor_sigma);
-      const Vector3d p0 = first ? Vector3d::Zero() : traj->pos.position(t_a);
-      const Matrix3d R_ref = first ? anchor_R0_ : traj->rot.rotation(t_a);
-      P.add_residual(make_anchor_factor(*traj, t_a, p0, R_ref), spline_blocks(P, *traj, s0, true),
-                     solver::ResidualWeight(first ? w_anchor : 1e6));
-      const Vector3d bg0 = first ? bias_init_g_ : bg;
-      const Vector3d ba0 = first ? Vector3d::Zero() : ba;
-      P.add_residual(make_bias_prior_factor(&bg, bg0), {id_bg},
-                     solver::ResidualWeight(1.0 / std::pow(opt.gyro_bias_prior_sigma, 2)));
-      P.add_residual(make_bias_prior_factor(&ba, ba0), {id_ba},
-                     solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
-    }
-    if (!first && !prior.empty()) {
-      prior.add_to(P);
-      const solver::BlockId id_bgp = P.add_vector_block(&bg_prev);
-      const solver::BlockId id_bap = P.add_vector_block(&ba_prev);
-      P.add_residual(make_bias_walk_factor(&bg, &bg_prev), {id_bg, id_bgp},
-                     solver::ResidualWeight(1.0 / (weights.gyro_bias_rw_density2 * T_k)));
-      P.add_residual(make_bias_walk_factor(&ba, &ba_prev), {id_ba, id_bap},
-                     solver::ResidualWeight(1.0 / (weights.accel_bias_rw_density2 * T_k)));
-    }
+    add_base_residuals(P, inputs, doppler_scale);
   };
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
