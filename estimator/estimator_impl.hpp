@@ -122,6 +122,9 @@ struct Estimator::Impl {
     const std::vector<DopplerObs>& dop;
     bool radar_on;
   };
+  /// Step 4's degeneracy diagnosis of the preprocessed scan; *ms_normals: its time.
+  frontend::Degeneracy diagnose_scan(const std::vector<sensors::LidarPoint>& base, double t_a, double t_b,
+                                     double* ms_normals);
   void add_base_residuals(solver::Problem& P, const WindowInputs& w, const std::vector<double>* doppler_scale);
   /// The window's radar inliers (DESIGN.md 5 step 2); counts go to diag, a re-acquisition
   /// by RANSAC after a locked-out gate to *gate_note.

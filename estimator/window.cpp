@@ -406,6 +406,42 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   }
 }
 
+// DESIGN.md 5 step 4: the scan deskewed with the current (RI) spline and expressed at t_b in
+// the LiDAR frame, scan-only normals on a voxel subsample, N = sum n n^T and its weak
+// subspace. Only the normals' support points are deskewed.
+frontend::Degeneracy Estimator::Impl::diagnose_scan(const std::vector<sensors::LidarPoint>& base, double t_a,
+                                                    double t_b, double* ms_normals) {
+  const Matrix3d R_b = traj->rot.rotation(t_b);
+  const Vector3d p_b = traj->pos.position(t_b);
+  // Only the normals' support points are deskewed: the uniform stride estimateScanNormals
+  // would take of the whole set (an identity stride on this subset).
+  const std::size_t n_base = base.size();
+  const std::size_t n_sup = frontend::capCount(n_base, std::size_t(opt.max_normal_support));
+  std::vector<Eigen::Vector3f> p_Lb;
+  p_Lb.reserve(n_sup);
+  const PoseTable ri_poses(*traj, t_a, t_b);
+  for (std::size_t i = 0; i < n_sup; ++i) {
+    const auto& pt = base[frontend::capIndex(i, n_base, n_sup)];
+    const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
+    p_Lb.push_back((T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t)).cast<float>());
+  }
+  const auto t_n = Clock::now();
+  frontend::NormalOptions no;
+  no.sample_voxel_m = opt.normal_voxel_m;
+  no.max_samples = std::size_t(opt.max_normal_samples);
+  no.max_support_points = std::size_t(opt.max_normal_support);
+  const frontend::ScanNormals* normals_ptr = nullptr;
+  workers.execute([&] { normals_ptr = &normal_estimator.run(p_Lb, no, workers.threads()); });
+  const frontend::ScanNormals& normals = *normals_ptr;
+  frontend::DegeneracyOptions dopt;
+  dopt.tau = opt.tau;
+  dopt.sphericity_floor = opt.sphericity_floor;
+  dopt.min_normals = std::size_t(opt.min_normals);
+  const frontend::Degeneracy deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
+  *ms_normals = ms_since(t_n);
+  return deg;
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -546,35 +582,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     diag.lidar_dropped_overlap +=
         int(preprocessor.stats().outside_time + preprocessor.stats().non_finite);
     diag.lidar_points = int(base.size());
-    const Matrix3d R_b = traj->rot.rotation(t_b);
-    const Vector3d p_b = traj->pos.position(t_b);
-    // Only the normals' support points are deskewed: the uniform stride estimateScanNormals
-    // would take of the whole set (an identity stride on this subset).
-    const std::size_t n_base = base.size();
-    const std::size_t n_sup = frontend::capCount(n_base, std::size_t(opt.max_normal_support));
-    std::vector<Eigen::Vector3f> p_Lb;
-    p_Lb.reserve(n_sup);
-    const PoseTable ri_poses(*traj, t_a, t_b);
-    for (std::size_t i = 0; i < n_sup; ++i) {
-      const auto& pt = base[frontend::capIndex(i, n_base, n_sup)];
-      const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
-      p_Lb.push_back((T_I_L.R.transpose() * (R_b.transpose() * (x_W - p_b) - T_I_L.t)).cast<float>());
-    }
-    const auto t_n = Clock::now();
-    frontend::NormalOptions no;
-    no.sample_voxel_m = opt.normal_voxel_m;
-    no.max_samples = std::size_t(opt.max_normal_samples);
-    no.max_support_points = std::size_t(opt.max_normal_support);
-    const frontend::ScanNormals* normals_ptr = nullptr;
-    workers.execute([&] { normals_ptr = &normal_estimator.run(p_Lb, no, workers.threads()); });
-    const frontend::ScanNormals& normals = *normals_ptr;
-    frontend::DegeneracyOptions dopt;
-    dopt.tau = opt.tau;
-    dopt.sphericity_floor = opt.sphericity_floor;
-    dopt.min_normals = std::size_t(opt.min_normals);
-    deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
+    deg = diagnose_scan(base, t_a, t_b, &ms_rw_normals);
     diag.normals = int(deg.num_normals);
-    ms_rw_normals = ms_since(t_n);
   });
   diag.d = deg.d;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
