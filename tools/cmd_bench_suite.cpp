@@ -24,6 +24,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <initializer_list>
 #include <sstream>
 #include <thread>
 
@@ -469,6 +470,16 @@ std::string mark(const Agg& g) {
 
 std::string met(bool ok) { return ok ? "met" : "**missed**"; }
 
+/// A Markdown table cell with the mean ATE and its success mark.
+std::string ate_cell(const Agg& g) { return sig3(g.ate) + mark(g); }
+
+/// One Markdown table row: `| first | c1 | c2 | ... |`.
+void md_row(std::ostream& md, const std::string& first, std::initializer_list<std::string> cells) {
+  md << "| " << first;
+  for (const auto& c : cells) md << " | " << c;
+  md << " |\n";
+}
+
 // ------------------------------------------------------------------------------------
 // Output
 
@@ -740,9 +751,8 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
       const auto& sc = scenes[si];
       const Agg lio = R.agg(sc, "lio"), fx = R.agg(sc, "fixed"), fxc = R.agg(sc, "fixed_eiv"),
                 full = R.agg(sc, "full"), fc = R.agg(sc, "full_eiv");
-      md << "| " << sc << " | " << sig3(lio.ate) << mark(lio) << " | " << sig3(fx.ate) << mark(fx)
-         << " | " << sig3(fxc.ate) << mark(fxc) << " | " << sig3(full.ate) << mark(full) << " | "
-         << sig3(fc.ate) << mark(fc) << " | " << fixed(fc.ate / lio.ate, 3) << " |\n";
+      md_row(md, sc, {ate_cell(lio), ate_cell(fx), ate_cell(fxc), ate_cell(full), ate_cell(fc),
+                      fixed(fc.ate / lio.ate, 3)});
       js << "    {\"scene\": " << json_str(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
          << ", \"fixed_corrected_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
          << ", \"full_corrected_ate_m\": " << num(fc.ate) << ", \"full_corrected_rte_m_per_m\": "
@@ -763,10 +773,8 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
       const auto& sc = scenes[si];
       const Agg lio = R.agg(sc, "lio"), lc = R.agg(sc, "lio_curv"), fx = R.agg(sc, "fixed"),
                 fxc = R.agg(sc, "fixed_curv"), full = R.agg(sc, "full"), fc = R.agg(sc, "full_curv");
-      md << "| " << sc << " | " << sig3(lio.ate) << mark(lio) << " | " << sig3(lc.ate) << mark(lc) << " | "
-         << sig3(fx.ate) << mark(fx) << " | " << sig3(fxc.ate) << mark(fxc) << " | " << sig3(full.ate)
-         << mark(full) << " | " << sig3(fc.ate) << mark(fc) << " | " << fixed(fc.ate / fxc.ate, 3) << " | "
-         << fixed(fc.ate / lc.ate, 3) << " |\n";
+      md_row(md, sc, {ate_cell(lio), ate_cell(lc), ate_cell(fx), ate_cell(fxc), ate_cell(full), ate_cell(fc),
+                      fixed(fc.ate / fxc.ate, 3), fixed(fc.ate / lc.ate, 3)});
       js << "    {\"scene\": " << json_str(sc) << ", \"lio_ate_m\": " << num(lio.ate)
          << ", \"lio_gated_ate_m\": " << num(lc.ate) << ", \"fixed_ate_m\": " << num(fx.ate)
          << ", \"fixed_gated_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
