@@ -32,6 +32,9 @@ struct Options {
   double gyro_model_sigma = 0.02;    ///< [rad/s] added in quadrature to the white noise
   double accel_model_sigma = 0.25;   ///< [m/s^2]
   double doppler_sigma = 0.1;        ///< [m/s]
+  /// [m/s] error floor of a radar frame's ego-velocity shared by its detections; 0 = none
+  /// (the DESIGN.md weights). Beyond the paper; see doppler_detection_weight().
+  double doppler_frame_sigma_mps = 0.0;
   double lidar_sigma = 0.05;         ///< [m]
   double radar_weight_scale = 1.0;   ///< multiplies w_R (the `fixed-best` comparison)
   double doppler_cauchy_scale = 3.0; ///< Cauchy loss scale [Doppler sigmas]

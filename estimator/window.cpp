@@ -340,12 +340,20 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   }
   if (w.radar_on) {
     const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
+    // Detections of one frame are consecutive in w.dop (same time); frame_end[j] is one past
+    // the last detection of j's frame, frame_begin its first.
+    std::vector<std::size_t> frame_end(w.dop.size());
+    for (std::size_t j = w.dop.size(); j-- > 0;)
+      frame_end[j] = j + 1 < w.dop.size() && w.dop[j + 1].t == w.dop[j].t ? frame_end[j + 1] : j + 1;
+    std::size_t frame_begin = 0;
     for (std::size_t j = 0; j < w.dop.size(); ++j) {
+      if (j > 0 && w.dop[j].t != w.dop[j - 1].t) frame_begin = j;
       const int s = traj->rot.segment(w.dop[j].t).s;
       const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
+      const double w_d = doppler_detection_weight(weights, opt, int(frame_end[j] - frame_begin));
       P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler),
                      spline_blocks(P, *traj, s, true),
-                     solver::ResidualWeight(weights.doppler, sc,
+                     solver::ResidualWeight(w_d, sc,
                                             solver::Loss::cauchy(opt.doppler_cauchy_scale)));
       if (!eiv) continue;
       // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
@@ -357,7 +365,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
       for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
                                                     opt.doppler_los_sigma_az_rad))
         P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0),
-                       spline_blocks(P, *traj, s, true), solver::ResidualWeight(weights.doppler, -sc));
+                       spline_blocks(P, *traj, s, true), solver::ResidualWeight(w_d, -sc));
     }
   }
   // A control point touched only near the end of its support (e.g. c_{s+3} by a sample a

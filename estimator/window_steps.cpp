@@ -41,6 +41,13 @@ WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c) {
   return w;
 }
 
+double doppler_detection_weight(const WindowWeights& w, const Options& o, int detections_in_frame) {
+  if (!(o.doppler_frame_sigma_mps > 0.0)) return w.doppler;
+  const double sv2 = o.doppler_frame_sigma_mps * o.doppler_frame_sigma_mps;
+  return o.radar_weight_scale /
+         (o.doppler_sigma * o.doppler_sigma + std::max(1, detections_in_frame) * sv2);
+}
+
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
                             double t_to) {
   StillStats s;

@@ -20,6 +20,14 @@ struct WindowWeights {
 };
 WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c);
 
+/// Nominal weight of one Doppler detection in a frame of n detections. With
+/// Options::doppler_frame_sigma_mps = s_v > 0: k / (sigma_d^2 + n s_v^2), a floor on the
+/// frame's ego-velocity error that its detections share (the gait's velocity that a 0.02 s
+/// spline cannot follow is common to the whole frame, so n detections are not n independent
+/// measurements); the frame's total weight then saturates at k / s_v^2. s_v = 0: the
+/// independent nominal weight k / sigma_d^2 (DESIGN.md section 4) for any n.
+double doppler_detection_weight(const WindowWeights& w, const Options& o, int detections_in_frame);
+
 /// IMU statistics over [t_from, t_to) for standstill detection.
 struct StillStats {
   bool covered = false;  ///< IMU samples span the whole interval

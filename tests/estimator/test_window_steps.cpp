@@ -116,3 +116,26 @@ TEST_CASE("window steps: LOS-noise correction removes the errors-in-variables Do
   CHECK(std::abs(corrected.z() - v_true.z()) < 0.01);  // within ~4 standard errors
   CHECK((corrected - v_true).norm() < 0.5 * (plain - v_true).norm());
 }
+
+TEST_CASE("window steps: the per-frame Doppler floor saturates a frame's total weight",
+          "[window_steps]") {
+  estimator::Options o;
+  sensors::Calibration c;
+  o.radar_weight_scale = 2.0;
+  const estimator::WindowWeights w = estimator::nominal_weights(o, c);
+  // Off (the default): every detection has the independent nominal weight k / sigma_d^2.
+  CHECK(estimator::doppler_detection_weight(w, o, 1) == w.doppler);
+  CHECK(estimator::doppler_detection_weight(w, o, 120) == w.doppler);
+  CHECK(w.doppler == Approx(2.0 / (0.1 * 0.1)));
+  // On: k / (sigma_d^2 + n s_v^2); n detections together approach k / s_v^2.
+  o.doppler_frame_sigma_mps = 0.03;
+  CHECK(estimator::doppler_detection_weight(w, o, 1) == Approx(2.0 / (0.01 + 0.0009)));
+  CHECK(estimator::doppler_detection_weight(w, o, 100) == Approx(2.0 / (0.01 + 0.09)));
+  const double total_1000 = 1000 * estimator::doppler_detection_weight(w, o, 1000);
+  CHECK(total_1000 < 2.0 / 0.0009);
+  CHECK(total_1000 > 0.98 * 2.0 / 0.0009);
+  o.doppler_frame_sigma_mps = -1.0;
+  std::string why;
+  CHECK_FALSE(o.is_valid(&why));
+  CHECK(why.find("doppler_frame_sigma_mps") != std::string::npos);
+}
