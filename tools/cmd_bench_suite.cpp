@@ -67,6 +67,9 @@ struct SuiteArgs {
   // lio, fixed and full with the plane association's curvature gate
   // (Options::map_max_plane_curvature), beyond DESIGN.md 5.7 (0 = not run).
   double plane_curvature = 0.02;
+  // fixed and full with the per-frame Doppler floor (Options::doppler_frame_sigma_mps),
+  // beyond DESIGN.md section 4 (0 = not run).
+  double doppler_frame_sigma = 0.04;
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
@@ -175,6 +178,7 @@ struct Variant {
   double gamma_max = 0.0;  // Options::gamma_max
   double los_el = 0.0, los_az = 0.0;  // Options::doppler_los_sigma_* [rad]
   double plane_curvature = 0.0;       // Options::map_max_plane_curvature
+  double frame_sigma = 0.0;           // Options::doppler_frame_sigma_mps
 };
 
 std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) {
@@ -196,6 +200,10 @@ std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) 
     for (auto [label, mode] : {std::pair{"lio_curv", Mode::kLio}, std::pair{"fixed_curv", Mode::kFixed},
                                std::pair{"full_curv", Mode::kFull}})
       v.push_back({label, mode, 1.0, kDefaultEta, 0.0, 0.0, 0.0, a.plane_curvature});
+  }
+  if (a.doppler_frame_sigma > 0.0) {
+    v.push_back({"fixed_floor", Mode::kFixed, 1.0, kDefaultEta, 0.0, 0.0, 0.0, 0.0, a.doppler_frame_sigma});
+    v.push_back({"full_floor", Mode::kFull, 1.0, kDefaultEta, 0.0, 0.0, 0.0, 0.0, a.doppler_frame_sigma});
   }
   if (scene == a.eta_scene) {
     for (double e : a.etas)
@@ -323,6 +331,7 @@ TaskResult run_task(const std::string& scene_name, std::uint64_t seed, const Sui
     o.doppler_los_sigma_el_rad = v.los_el;
     o.doppler_los_sigma_az_rad = v.los_az;
     o.map_max_plane_curvature = v.plane_curvature;
+    o.doppler_frame_sigma_mps = v.frame_sigma;
     o.num_threads = 1;
     ests.push_back(std::make_unique<estimator::Estimator>(o, sim->calibration()));
     ptrs.push_back(ests.back().get());
@@ -784,6 +793,27 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   }
   js << "  ]},\n";
 
+  // ---- Table 4e: the per-frame Doppler floor, beyond DESIGN.md section 4
+  js << "  \"doppler_frame_floor\": {\"sigma_mps\": " << num(a.doppler_frame_sigma) << ", \"rows\": [\n";
+  if (a.doppler_frame_sigma > 0.0) {
+    md << "\n### Table 4e — Doppler weights with a per-frame error floor (option `doppler_frame_sigma_mps` = "
+       << k_label(a.doppler_frame_sigma)
+       << ", beyond DESIGN.md section 4; default off), ATE [m], mean over seeds\n\n";
+    md << "| scene | lio | fixed | fixed, floored | full | full, floored | floored full / floored fixed | "
+          "floored full / lio |\n|---|---|---|---|---|---|---|---|\n";
+    for (std::size_t si = 0; si < scenes.size(); ++si) {
+      const auto& sc = scenes[si];
+      const Agg lio = R.agg(sc, "lio"), fx = R.agg(sc, "fixed"), fxf = R.agg(sc, "fixed_floor"),
+                full = R.agg(sc, "full"), ff = R.agg(sc, "full_floor");
+      md_row(md, sc, {ate_cell(lio), ate_cell(fx), ate_cell(fxf), ate_cell(full), ate_cell(ff),
+                      fixed(ff.ate / fxf.ate, 3), fixed(ff.ate / lio.ate, 3)});
+      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_floored_ate_m\": " << num(fxf.ate)
+         << ", \"full_floored_ate_m\": " << num(ff.ate) << ", \"full_floored_rte_m_per_m\": " << num(ff.rte)
+         << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
+    }
+  }
+  js << "  ]},\n";
+
   // ---- Table 5
   md << "\n### Table 5 — runtime per stage (`full`, ms per scan, median / p99 over post-start-up scans)\n\n";
   md << "CPU: " << cpu << ", " << hw << " hardware threads; one estimator thread (num_threads 1); 20k raw LiDAR "
@@ -1055,6 +1085,11 @@ void add_bench_suite_command(CLI::App& app) {
                   "also run lio, fixed and full with the plane association's curvature gate at this "
                   "(beyond DESIGN.md 5.7; 0 = skip)")
       ->check(CLI::Range(0.0, 1.0 / 3.0))
+      ->capture_default_str();
+  cmd->add_option("--doppler-frame-sigma", a->doppler_frame_sigma,
+                  "also run fixed and full with this per-frame Doppler floor [m/s] (beyond DESIGN.md "
+                  "section 4; 0 = skip)")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_option("--eta-scene", a->eta_scene, "scene of the eta table")->capture_default_str();
   cmd->add_option("--commit", a->commit,
