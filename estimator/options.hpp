@@ -81,8 +81,8 @@ struct Options {
   double map_voxel_m = 0.2;        ///< local-map voxel size
   double map_radius_m = 60.0;      ///< local map kept within this radius of the robot
   /// Plane association: l_min / trace of the fit's covariance; 0 = none (DESIGN.md 5.7 has
-  /// only the 0.1 m distance gate). 0.02 measured: building and corridor_loop ATE -40 %,
-  /// tunnel -25 %, park +15 % (curved trunks are rejected); off by default.
+  /// only the 0.1 m distance gate). 0.02, full ATE over 3 seeds (suite Table 4d): building
+  /// -48 %, corridor_loop -33 %, tunnel -25 %, park +18 % (curved trunks are rejected).
   double map_max_plane_curvature = 0.0;
   int map_max_points_per_cell = 20;  ///< bound per 1 m map cell (frontend::LocalMapOptions)
   /// Plane association's visibility gate (frontend::LocalMapOptions): a scan point must not
