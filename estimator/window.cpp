@@ -340,32 +340,29 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   }
   if (w.radar_on) {
     const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
-    // Detections of one frame are consecutive in w.dop (same time); frame_end[j] is one past
-    // the last detection of j's frame, frame_begin its first.
-    std::vector<std::size_t> frame_end(w.dop.size());
-    for (std::size_t j = w.dop.size(); j-- > 0;)
-      frame_end[j] = j + 1 < w.dop.size() && w.dop[j + 1].t == w.dop[j].t ? frame_end[j + 1] : j + 1;
-    std::size_t frame_begin = 0;
-    for (std::size_t j = 0; j < w.dop.size(); ++j) {
-      if (j > 0 && w.dop[j].t != w.dop[j - 1].t) frame_begin = j;
-      const int s = traj->rot.segment(w.dop[j].t).s;
-      const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
-      const double w_d = doppler_detection_weight(weights, opt, int(frame_end[j] - frame_begin));
-      P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler),
-                     spline_blocks(P, *traj, s, true),
-                     solver::ResidualWeight(w_d, sc,
-                                            solver::Loss::cauchy(opt.doppler_cauchy_scale)));
-      if (!eiv) continue;
-      // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
-      // at the true state, so sum w (r^2 - v_R^T Sigma_l v_R) is unbiased where sum w r^2
-      // shrinks v_R along directions the LOS barely spans (the radar's narrow elevation).
-      // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
-      // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
-      // negative weight, so no new Jacobian is needed.
-      for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
-                                                    opt.doppler_los_sigma_az_rad))
-        P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0),
-                       spline_blocks(P, *traj, s, true), solver::ResidualWeight(w_d, -sc));
+    // Detections of one frame are consecutive in w.dop (same time): one run per frame.
+    for (std::size_t f0 = 0, f1 = 0; f0 < w.dop.size(); f0 = f1) {
+      while (f1 < w.dop.size() && w.dop[f1].t == w.dop[f0].t) ++f1;
+      const double w_d = doppler_detection_weight(weights, opt, int(f1 - f0));
+      for (std::size_t j = f0; j < f1; ++j) {
+        const int s = traj->rot.segment(w.dop[j].t).s;
+        const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
+        P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler),
+                       spline_blocks(P, *traj, s, true),
+                       solver::ResidualWeight(w_d, sc,
+                                              solver::Loss::cauchy(opt.doppler_cauchy_scale)));
+        if (!eiv) continue;
+        // Errors in variables: with l = l_true + delta, E[r^2] = sigma_d^2 + v_R^T Sigma_l v_R
+        // at the true state, so sum w (r^2 - v_R^T Sigma_l v_R) is unbiased where sum w r^2
+        // shrinks v_R along directions the LOS barely spans (the radar's narrow elevation).
+        // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
+        // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
+        // negative weight, so no new Jacobian is needed.
+        for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
+                                                      opt.doppler_los_sigma_az_rad))
+          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0),
+                         spline_blocks(P, *traj, s, true), solver::ResidualWeight(w_d, -sc));
+      }
     }
   }
   // A control point touched only near the end of its support (e.g. c_{s+3} by a sample a
@@ -489,9 +486,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
 
   const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
-  auto add_base = [&](solver::Problem& P, const std::vector<double>* doppler_scale) {
-    add_base_residuals(P, inputs, doppler_scale);
-  };
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.
@@ -538,7 +532,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   workers.run_pair(preprocess_scan, [&] {
     const auto t_solve = Clock::now();  // with one thread the preprocessing ran first
     solver::Problem P;
-    add_base(P, nullptr);
+    add_base_residuals(P, inputs, nullptr);
     ri_result = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id, "ri_init");
     diag.ms_ri_init = ms_since(t_solve);
   });
@@ -693,7 +687,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     if (!has_work) break;  // `last` and `matches` stay those of the previous round
     const auto t_js = Clock::now();
     auto P = std::make_unique<solver::Problem>();
-    add_base(*P, &dscale);
+    add_base_residuals(*P, inputs, &dscale);
     if (round_matches > 0) add_lidar(*P, good);
     const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
                          "joint/" + std::to_string(round));
@@ -722,7 +716,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   if (opt.marginalize_doppler_nominal && radar_on &&
       std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
     auto Pn = std::make_unique<solver::Problem>();
-    add_base(*Pn, nullptr);
+    add_base_residuals(*Pn, inputs, nullptr);
     add_lidar(*Pn, good_solved);
     last = std::move(Pn);
     lin = nullptr;  // evaluated by the marginalisation itself
