@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include "frontend/voxel_key.hpp"
 
@@ -54,20 +56,46 @@ std::size_t KdTree3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vect
 }
 
 struct GridKnn3f::Impl {
+  static constexpr std::uint32_t kNone = detail::FlatKeyIndex::kNone;
+  /// Largest cell bounding box indexed densely (4 MiB of table); a wider spread falls back
+  /// to the hash index.
+  static constexpr std::int64_t kMaxDenseCells = std::int64_t{1} << 20;
+
   std::vector<Eigen::Vector3f> pts;  // sorted by cell
   std::vector<std::uint32_t> original;  // position in the caller's order
   std::vector<std::uint32_t> start;  // per cell: [start[c], start[c + 1]) in pts
-  std::vector<std::uint64_t> cell_key;
-  detail::FlatKeyIndex index;  // key -> cell
+  std::vector<std::array<std::int64_t, 3>> coord;  // per caller's point: its cell
   std::vector<std::uint32_t> cell_of, next;
   std::vector<Eigen::Vector3f> in_order;  // the caller's points, for points()
+  // Cell lookup. Dense: a table over the points' cell bounding box (one load per lookup, no
+  // hashing: the neighbour cells a query visits are mostly empty, and hashing them was most
+  // of a query's cost). Otherwise a hash index of packed keys.
+  bool dense = false;
+  std::array<std::int64_t, 3> lo{}, dim{};
+  std::vector<std::uint32_t> table;       // kNone where empty
+  std::vector<std::uint32_t> table_used;  // slots the last rebuild set, cleared by the next
+  detail::FlatKeyIndex index;
+  std::vector<std::uint32_t> sub_seen;  // sampleSubcells scratch
+  std::vector<std::uint8_t> sub_chosen;
   double cell = 1.0, inv = 1.0;
   float max_d2 = 1.0f;
 
-  std::uint64_t key(const Eigen::Vector3f& p, int dx = 0, int dy = 0, int dz = 0) const {
-    return detail::packVoxel(detail::floorToInt(p.x() * inv) + dx,
-                             detail::floorToInt(p.y() * inv) + dy,
-                             detail::floorToInt(p.z() * inv) + dz);
+  /// The slot of cell c in `table`, or -1 outside the bounding box (dense mode).
+  std::int64_t slot(const std::array<std::int64_t, 3>& c) const {
+    std::int64_t s = 0;
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t u = c[static_cast<std::size_t>(a)] - lo[static_cast<std::size_t>(a)];
+      if (u < 0 || u >= dim[static_cast<std::size_t>(a)]) return -1;
+      s = s * dim[static_cast<std::size_t>(a)] + u;
+    }
+    return s;
+  }
+  std::uint32_t find(const std::array<std::int64_t, 3>& c) const {
+    if (dense) {
+      const std::int64_t s = slot(c);
+      return s < 0 ? kNone : table[static_cast<std::size_t>(s)];
+    }
+    return index.find(detail::packVoxel(c[0], c[1], c[2]));
   }
 };
 
@@ -81,19 +109,49 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   I.max_d2 = static_cast<float>(I.cell * I.cell);
   I.in_order = points;
   const std::size_t n = points.size();
+  for (std::uint32_t s : I.table_used) I.table[s] = Impl::kNone;
+  I.table_used.clear();
+  // Cells and their bounding box.
+  I.coord.resize(n);
+  std::array<std::int64_t, 3> hi{};
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t c = detail::floorToInt(double(points[i][a]) * I.inv);
+      I.coord[i][static_cast<std::size_t>(a)] = c;
+      if (i == 0 || c < I.lo[static_cast<std::size_t>(a)]) I.lo[static_cast<std::size_t>(a)] = c;
+      if (i == 0 || c > hi[static_cast<std::size_t>(a)]) hi[static_cast<std::size_t>(a)] = c;
+    }
+  }
+  std::int64_t cells = n > 0 ? 1 : 0;
+  for (std::size_t a = 0; a < 3 && n > 0; ++a) {
+    I.dim[a] = hi[a] - I.lo[a] + 1;
+    cells = I.dim[a] > Impl::kMaxDenseCells ? Impl::kMaxDenseCells + 1 : std::min(cells * I.dim[a], Impl::kMaxDenseCells + 1);
+  }
+  I.dense = n > 0 && cells <= Impl::kMaxDenseCells;
+  if (I.dense && I.table.size() < static_cast<std::size_t>(cells)) I.table.resize(static_cast<std::size_t>(cells), Impl::kNone);
+  if (!I.dense) I.index.reset(n / 2 + 1);
   // Counting sort by cell: cell ids in first-seen order, counts, prefix sums, scatter.
-  I.index.reset(n / 2 + 1);
-  I.cell_key.clear();
   I.cell_of.resize(n);
   I.start.clear();
   for (std::size_t i = 0; i < n; ++i) {
-    const std::uint64_t k = I.key(points[i]);
-    std::uint32_t c = I.index.find(k);
-    if (c == detail::FlatKeyIndex::kNone) {
-      c = static_cast<std::uint32_t>(I.cell_key.size());
-      I.index.insert(k, c);
-      I.cell_key.push_back(k);
-      I.start.push_back(0);
+    std::uint32_t c;
+    if (I.dense) {
+      const auto s = static_cast<std::uint32_t>(I.slot(I.coord[i]));
+      c = I.table[s];
+      if (c == Impl::kNone) {
+        c = static_cast<std::uint32_t>(I.start.size());
+        I.table[s] = c;
+        I.table_used.push_back(s);
+        I.start.push_back(0);
+      }
+    } else {
+      const std::uint64_t k = detail::packVoxel(I.coord[i][0], I.coord[i][1], I.coord[i][2]);
+      c = I.index.find(k);
+      if (c == Impl::kNone) {
+        c = static_cast<std::uint32_t>(I.start.size());
+        I.index.insert(k, c);
+        I.start.push_back(0);
+      }
     }
     ++I.start[c];
     I.cell_of[i] = c;
@@ -117,31 +175,96 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
 
 const std::vector<Eigen::Vector3f>& GridKnn3f::points() const { return impl_->in_order; }
 
+void GridKnn3f::sampleSubcells(int r, std::vector<std::size_t>* indices) {
+  Impl& I = *impl_;
+  indices->clear();
+  r = std::clamp(r, 1, 16);
+  const std::size_t n = I.pts.size();
+  // Inside a cell the points are in ascending index order (the scatter is stable), so the
+  // first point met in a sub-cell is its lowest index. seen[s] holds the cell that last
+  // claimed sub-cell s.
+  std::vector<std::uint32_t>& seen = I.sub_seen;
+  std::vector<std::uint8_t>& chosen = I.sub_chosen;
+  seen.assign(static_cast<std::size_t>(r * r * r), Impl::kNone);
+  chosen.assign(n, 0);
+  const double sub_inv = I.inv * r;
+  for (std::uint32_t c = 0; c + 1 < I.start.size(); ++c) {
+    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
+      const std::uint32_t i = I.original[j];
+      std::size_t s = 0;
+      for (int a = 0; a < 3; ++a) {
+        // The sub-cell from the offset inside the point's own cell, clamped against rounding.
+        const std::int64_t u = detail::floorToInt(double(I.pts[j][a]) * sub_inv) - r * I.coord[i][static_cast<std::size_t>(a)];
+        s = s * static_cast<std::size_t>(r) + static_cast<std::size_t>(std::clamp<std::int64_t>(u, 0, r - 1));
+      }
+      chosen[i] = seen[s] != c ? 1 : 0;  // no branch: about half the points are firsts
+      seen[s] = c;
+    }
+  }
+  indices->resize(n);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    (*indices)[m] = i;
+    m += chosen[i];
+  }
+  indices->resize(m);
+}
+
 std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vector<std::size_t>* indices,
                            std::vector<float>* sq_dists) const {
   const Impl& I = *impl_;
   indices->clear();
   sq_dists->clear();
   if (k == 0 || !query.allFinite()) return 0;
-  // Sorted (distance, original index) of the best k so far; up to kMax on the stack.
-  constexpr std::size_t kMax = 64;
-  std::array<std::pair<float, std::uint32_t>, kMax + 1> buf;
+  // Candidates within the radius, (squared distance, original index) in two arrays. Every
+  // point is written and kept only when close enough, so the scan has no data-dependent
+  // branch; the buffer (on the stack) is cut to the best k when it fills.
+  constexpr std::size_t kMax = 64, kBuf = 256;
   k = std::min(k, kMax);
-  std::size_t nb = 0;
-  auto rank = [&](float d2, std::uint32_t original) {
-    if (d2 > I.max_d2) return;
-    const std::pair<float, std::uint32_t> cand{d2, original};
-    if (nb == k && !(cand < buf[nb - 1])) return;
-    std::size_t pos = nb;
-    while (pos > 0 && cand < buf[pos - 1]) {
-      buf[pos] = buf[pos - 1];
-      --pos;
+  std::array<float, kBuf + 1> cd;
+  std::array<std::int32_t, kBuf + 1> ci;
+  std::size_t n = 0;
+  float thr = I.max_d2;  // keep d2 <= thr
+  // Leaves the best min(k, n) candidates, nearest first (ties: lower index first), in
+  // cd/ci[0, n). A few dozen are ranked by counting the candidates ahead of each (no
+  // data-dependent branch); more by a partial sort.
+  std::array<float, kMax + 1> rd;
+  std::array<std::int32_t, kMax + 1> ri;
+  auto select = [&] {
+    const std::size_t m = std::min(n, k);
+    if (n <= 64) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const float di = cd[i];
+        const std::int32_t ii = ci[i];
+        std::int32_t r = 0;
+        for (std::size_t j = 0; j < n; ++j) r += (cd[j] < di) | ((cd[j] == di) & (ci[j] < ii));
+        const std::size_t slot = std::min(static_cast<std::size_t>(r), k);  // slot k: rejected
+        rd[slot] = di;
+        ri[slot] = ii;
+      }
+    } else {
+      std::array<std::pair<float, std::int32_t>, kBuf + 1> pairs;
+      for (std::size_t i = 0; i < n; ++i) pairs[i] = {cd[i], ci[i]};
+      std::partial_sort(pairs.begin(), pairs.begin() + static_cast<std::ptrdiff_t>(m),
+                        pairs.begin() + static_cast<std::ptrdiff_t>(n));
+      for (std::size_t i = 0; i < m; ++i) {
+        rd[i] = pairs[i].first;
+        ri[i] = pairs[i].second;
+      }
     }
-    buf[pos] = cand;
-    if (nb < k) ++nb;
+    std::copy(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(m), cd.begin());
+    std::copy(ri.begin(), ri.begin() + static_cast<std::ptrdiff_t>(m), ci.begin());
+    n = m;
+    if (n == k) thr = cd[k - 1];
   };
   auto scan = [&](std::uint32_t c) {
-    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) rank((I.pts[j] - query).squaredNorm(), I.original[j]);
+    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
+      const float d2 = (I.pts[j] - query).squaredNorm();
+      cd[n] = d2;
+      ci[n] = static_cast<std::int32_t>(I.original[j]);
+      n += d2 <= thr ? 1 : 0;
+      if (n == kBuf) select();
+    }
   };
   // Stage 1: the 2 x 2 x 2 block of cells nearest the query (its own cell and the neighbour
   // across each nearer face). Every point outside it is at least `bound` away, bound >= half
@@ -158,29 +281,29 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
     near[a] = frac < 0.5 ? -1 : 1;
     bound = std::min(bound, std::max(frac, 1.0 - frac) * I.cell);
   }
-  auto cellAt = [&](int dx, int dy, int dz) {
-    return I.index.find(detail::packVoxel(cell0[0] + dx, cell0[1] + dy, cell0[2] + dz));
-  };
+  auto cellAt = [&](int dx, int dy, int dz) { return I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz}); };
   auto inBlock = [&](int d, int a) { return d == 0 || d == near[a]; };
   for (int dx : {0, near[0]})
     for (int dy : {0, near[1]})
       for (int dz : {0, near[2]})
-        if (const std::uint32_t c = cellAt(dx, dy, dz); c != detail::FlatKeyIndex::kNone) scan(c);
+        if (const std::uint32_t c = cellAt(dx, dy, dz); c != Impl::kNone) scan(c);
+  select();
   // Float distances carry rounding: demand a margin before calling stage 1 final.
   const float final_d2 = static_cast<float>(bound * bound * (1.0 - 1e-5));
-  if (!(nb == k && buf[nb - 1].first < final_d2)) {
+  if (!(n == k && cd[n - 1] < final_d2)) {
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
           if (inBlock(dx, 0) && inBlock(dy, 1) && inBlock(dz, 2)) continue;  // done in stage 1
-          if (const std::uint32_t c = cellAt(dx, dy, dz); c != detail::FlatKeyIndex::kNone) scan(c);
+          if (const std::uint32_t c = cellAt(dx, dy, dz); c != Impl::kNone) scan(c);
         }
+    select();
   }
-  for (std::size_t q = 0; q < nb; ++q) {
-    indices->push_back(buf[q].second);
-    sq_dists->push_back(buf[q].first);
+  for (std::size_t q = 0; q < n; ++q) {
+    indices->push_back(static_cast<std::size_t>(ci[q]));
+    sq_dists->push_back(cd[q]);
   }
-  return nb;
+  return n;
 }
 
 }  // namespace trail::frontend

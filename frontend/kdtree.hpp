@@ -35,8 +35,9 @@ class KdTree3f {
 /// radius (a query visits the 8 cells nearest to it, and the other 19 of the 27 around it
 /// only when the k found are not provably the nearest). For a small scan subsample with a
 /// neighbour-distance bound this beats building a kd-tree; the scan normals use it, the
-/// kd-tree above is the reference it is tested against. Build once; const queries are
-/// thread-safe. Buffers are reused by rebuild().
+/// kd-tree above is the reference it is tested against. Cells are found through a table over
+/// the points' bounding box (a hash index when that box exceeds 2^20 cells). Build once;
+/// const queries are thread-safe. Buffers are reused by rebuild().
 class GridKnn3f {
  public:
   GridKnn3f();
@@ -44,9 +45,16 @@ class GridKnn3f {
   GridKnn3f(const GridKnn3f&) = delete;
   GridKnn3f& operator=(const GridKnn3f&) = delete;
 
-  /// Indexes `points` (copied); max_dist_m > 0 is the search radius and the cell edge.
+  /// Indexes `points` (copied; all finite); max_dist_m > 0 is the search radius and the
+  /// cell edge.
   void rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m);
   const std::vector<Eigen::Vector3f>& points() const;
+
+  /// One point per occupied sub-cell, each cell split into r x r x r (r in [1, 16]): the
+  /// lowest index in it. Indices into points(), ascending. A voxel subsample (voxel edge
+  /// max_dist_m / r) that costs a pass over the cells instead of a hash probe per point.
+  /// Reuses scratch buffers: not to be called concurrently with itself.
+  void sampleSubcells(int r, std::vector<std::size_t>* indices);
 
   /// The min(k, 64, found) nearest points within max_dist_m of `query`, nearest first (ties:
   /// lower index first): indices into points() and squared distances. Returns the count.
