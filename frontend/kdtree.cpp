@@ -75,8 +75,11 @@ struct GridKnn3f::Impl {
   std::vector<std::uint32_t> table;       // kNone where empty
   std::vector<std::uint32_t> table_used;  // slots the last rebuild set, cleared by the next
   detail::FlatKeyIndex index;
-  std::vector<std::uint32_t> sub_seen;  // sampleSubcells scratch
-  std::vector<std::uint8_t> sub_chosen;
+  // Sub-cell sampling (rebuild with subcells > 0): per point its sub-cell in its cell, per
+  // cell the sub-cells already claimed, and the claimed points.
+  std::vector<std::uint8_t> sub_of;
+  std::vector<std::uint64_t> claimed;
+  std::vector<std::size_t> samples;
   double cell = 1.0, inv = 1.0;
   float max_d2 = 1.0f;
 
@@ -102,8 +105,9 @@ struct GridKnn3f::Impl {
 GridKnn3f::GridKnn3f() : impl_(std::make_unique<Impl>()) {}
 GridKnn3f::~GridKnn3f() = default;
 
-void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m) {
+void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m, int subcells) {
   Impl& I = *impl_;
+  const int r = std::clamp(subcells, 0, 4);
   I.cell = max_dist_m > 0.0 ? max_dist_m : 1.0;
   I.inv = 1.0 / I.cell;
   I.max_d2 = static_cast<float>(I.cell * I.cell);
@@ -114,13 +118,23 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   // Cells and their bounding box.
   I.coord.resize(n);
   std::array<std::int64_t, 3> hi{};
+  I.sub_of.resize(r > 0 ? n : 0);
+  const double sub_inv = I.inv * r;
   for (std::size_t i = 0; i < n; ++i) {
+    unsigned sub = 0;
     for (int a = 0; a < 3; ++a) {
-      const std::int64_t c = detail::floorToInt(double(points[i][a]) * I.inv);
+      const double x = double(points[i][a]);
+      const std::int64_t c = detail::floorToInt(x * I.inv);
       I.coord[i][static_cast<std::size_t>(a)] = c;
       if (i == 0 || c < I.lo[static_cast<std::size_t>(a)]) I.lo[static_cast<std::size_t>(a)] = c;
       if (i == 0 || c > hi[static_cast<std::size_t>(a)]) hi[static_cast<std::size_t>(a)] = c;
+      if (r > 0) {
+        // The sub-cell from the offset inside the point's own cell, clamped against rounding.
+        const std::int64_t u = std::clamp<std::int64_t>(detail::floorToInt(x * sub_inv) - r * c, 0, r - 1);
+        sub = sub * static_cast<unsigned>(r) + static_cast<unsigned>(u);
+      }
     }
+    if (r > 0) I.sub_of[i] = static_cast<std::uint8_t>(sub);
   }
   std::int64_t cells = n > 0 ? 1 : 0;
   for (std::size_t a = 0; a < 3 && n > 0; ++a) {
@@ -130,9 +144,13 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   I.dense = n > 0 && cells <= Impl::kMaxDenseCells;
   if (I.dense && I.table.size() < static_cast<std::size_t>(cells)) I.table.resize(static_cast<std::size_t>(cells), Impl::kNone);
   if (!I.dense) I.index.reset(n / 2 + 1);
-  // Counting sort by cell: cell ids in first-seen order, counts, prefix sums, scatter.
+  // Counting sort by cell: cell ids in first-seen order, counts, prefix sums, scatter. The
+  // points come in index order, so the first to claim a sub-cell is its lowest index.
   I.cell_of.resize(n);
   I.start.clear();
+  I.claimed.clear();
+  I.samples.resize(r > 0 ? n : 0);
+  std::size_t n_samples = 0;
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t c;
     if (I.dense) {
@@ -155,7 +173,15 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
     }
     ++I.start[c];
     I.cell_of[i] = c;
+    if (r > 0) {
+      if (c == I.claimed.size()) I.claimed.push_back(0);
+      const std::uint64_t bit = std::uint64_t{1} << I.sub_of[i];
+      I.samples[n_samples] = i;  // kept when the sub-cell was unclaimed (no branch)
+      n_samples += (I.claimed[c] & bit) == 0 ? 1 : 0;
+      I.claimed[c] |= bit;
+    }
   }
+  I.samples.resize(n_samples);
   std::uint32_t acc = 0;
   for (auto& s : I.start) {
     const std::uint32_t cnt = s;
@@ -175,40 +201,7 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
 
 const std::vector<Eigen::Vector3f>& GridKnn3f::points() const { return impl_->in_order; }
 
-void GridKnn3f::sampleSubcells(int r, std::vector<std::size_t>* indices) {
-  Impl& I = *impl_;
-  indices->clear();
-  r = std::clamp(r, 1, 16);
-  const std::size_t n = I.pts.size();
-  // Inside a cell the points are in ascending index order (the scatter is stable), so the
-  // first point met in a sub-cell is its lowest index. seen[s] holds the cell that last
-  // claimed sub-cell s.
-  std::vector<std::uint32_t>& seen = I.sub_seen;
-  std::vector<std::uint8_t>& chosen = I.sub_chosen;
-  seen.assign(static_cast<std::size_t>(r * r * r), Impl::kNone);
-  chosen.assign(n, 0);
-  const double sub_inv = I.inv * r;
-  for (std::uint32_t c = 0; c + 1 < I.start.size(); ++c) {
-    for (std::uint32_t j = I.start[c]; j < I.start[c + 1]; ++j) {
-      const std::uint32_t i = I.original[j];
-      std::size_t s = 0;
-      for (int a = 0; a < 3; ++a) {
-        // The sub-cell from the offset inside the point's own cell, clamped against rounding.
-        const std::int64_t u = detail::floorToInt(double(I.pts[j][a]) * sub_inv) - r * I.coord[i][static_cast<std::size_t>(a)];
-        s = s * static_cast<std::size_t>(r) + static_cast<std::size_t>(std::clamp<std::int64_t>(u, 0, r - 1));
-      }
-      chosen[i] = seen[s] != c ? 1 : 0;  // no branch: about half the points are firsts
-      seen[s] = c;
-    }
-  }
-  indices->resize(n);
-  std::size_t m = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    (*indices)[m] = i;
-    m += chosen[i];
-  }
-  indices->resize(m);
-}
+const std::vector<std::size_t>& GridKnn3f::subcellSamples() const { return impl_->samples; }
 
 std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vector<std::size_t>* indices,
                            std::vector<float>* sq_dists) const {

@@ -46,15 +46,14 @@ class GridKnn3f {
   GridKnn3f& operator=(const GridKnn3f&) = delete;
 
   /// Indexes `points` (copied; all finite); max_dist_m > 0 is the search radius and the
-  /// cell edge.
-  void rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m);
+  /// cell edge. With subcells r in [1, 4] it also takes a voxel subsample (voxel edge
+  /// max_dist_m / r): each cell split into r x r x r, the lowest-index point of every
+  /// occupied sub-cell (subcellSamples) -- no hashing beyond the cell lookup.
+  void rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m, int subcells = 0);
   const std::vector<Eigen::Vector3f>& points() const;
-
-  /// One point per occupied sub-cell, each cell split into r x r x r (r in [1, 16]): the
-  /// lowest index in it. Indices into points(), ascending. A voxel subsample (voxel edge
-  /// max_dist_m / r) that costs a pass over the cells instead of a hash probe per point.
-  /// Reuses scratch buffers: not to be called concurrently with itself.
-  void sampleSubcells(int r, std::vector<std::size_t>* indices);
+  /// The last rebuild's sub-cell samples: indices into points(), ascending (empty when it
+  /// was called with subcells 0).
+  const std::vector<std::size_t>& subcellSamples() const;
 
   /// The min(k, 64, found) nearest points within max_dist_m of `query`, nearest first (ties:
   /// lower index first): indices into points() and squared distances. Returns the count.

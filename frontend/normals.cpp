@@ -18,12 +18,19 @@ bool NormalOptions::isValid(std::string* why) const {
     return false;
   };
   if (!(sample_voxel_m > 0.0)) return fail("sample_voxel_m must be > 0");
+  if (!(max_neighbor_dist_m > 0.0) || max_neighbor_dist_m / sample_voxel_m > 4.5)
+    return fail("sample_voxel_m must be >= max_neighbor_dist_m / 4");
   if (k < 3) return fail("k must be >= 3");
   if (!(max_neighbor_dist_m > 0.0)) return fail("max_neighbor_dist_m must be > 0");
   if (!(max_curvature > 0.0 && max_curvature <= 1.0 / 3.0)) return fail("max_curvature in (0, 1/3]");
   if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
   if (!(min_in_plane_ratio >= 0.0 && min_in_plane_ratio <= 1.0)) return fail("min_in_plane_ratio in [0, 1]");
   return true;
+}
+
+int subcellsPerAxis(const NormalOptions& options) {
+  const double r = options.max_neighbor_dist_m / options.sample_voxel_m;
+  return std::clamp(static_cast<int>(std::lround(r)), 1, 4);
 }
 
 bool DegeneracyOptions::isValid(std::string* why) const {
@@ -38,7 +45,6 @@ bool DegeneracyOptions::isValid(std::string* why) const {
 
 struct ScanNormalEstimator::Impl {
   std::vector<Eigen::Vector3f> finite;
-  VoxelSelector voxels;
   std::vector<std::size_t> samples;
   GridKnn3f grid;
   struct Fit {
@@ -103,13 +109,14 @@ const ScanNormals& ScanNormalEstimator::run(const std::vector<Eigen::Vector3f>& 
     if (p.allFinite()) I.finite.push_back(p);
   }
   if (I.finite.size() < options.k) return out;
-  const std::vector<std::size_t>& voxel_samples = I.voxels.select(I.finite, options.sample_voxel_m);
+  // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same
+  // neighbours as a kd-tree for every candidate the distance check can accept. The
+  // candidates are the grid's sub-cells: sample_voxel_m rounded to divide the cell.
+  I.grid.rebuild(I.finite, options.max_neighbor_dist_m, subcellsPerAxis(options));
+  const std::vector<std::size_t>& voxel_samples = I.grid.subcellSamples();
   const std::size_t m = capCount(voxel_samples.size(), options.max_samples);
   I.samples.resize(m);
   for (std::size_t i = 0; i < m; ++i) I.samples[i] = voxel_samples[capIndex(i, voxel_samples.size(), m)];
-  // Exact k nearest within max_neighbor_dist_m on a grid of that cell size: the same
-  // neighbours as a kd-tree for every candidate the distance check can accept.
-  I.grid.rebuild(I.finite, options.max_neighbor_dist_m);
   out.candidates = m;
   I.fits.resize(m);
   // Each sample's fit is independent and lands in its own slot, so the parallel loop and

@@ -14,7 +14,10 @@
 namespace trail::frontend {
 
 struct NormalOptions {
-  double sample_voxel_m = 0.5;     ///< [m] one normal candidate per voxel of this edge
+  /// [m] one normal candidate per voxel of about this edge: the neighbour grid's cells
+  /// (max_neighbor_dist_m) split into round(max_neighbor_dist_m / sample_voxel_m) per axis
+  /// (1..4), the lowest-index point of each.
+  double sample_voxel_m = 0.5;
   std::size_t max_samples = 600;   ///< cap on candidates (uniform stride); N needs a few hundred; 0 = all
   std::size_t max_support_points = 8000;  ///< kd-tree support cap (uniform stride); 0 = all
   std::size_t k = 10;              ///< neighbours per PCA fit (including the centre)
@@ -25,6 +28,9 @@ struct NormalOptions {
 
   bool isValid(std::string* why = nullptr) const;
 };
+
+/// The sub-cells per axis of a neighbour-grid cell that make the candidate voxels.
+int subcellsPerAxis(const NormalOptions& options);
 
 struct ScanNormals {
   std::vector<Eigen::Vector3d> normals;  ///< unit normals, oriented towards the sensor

@@ -103,6 +103,42 @@ TEST_CASE("GridKnn3f: exact kNN within its radius, the kd-tree's answer, after r
   CHECK(grid.knn(Eigen::Vector3f(NAN, 0.0f, 0.0f), 5, &gi, &gd) == 0);
 }
 
+TEST_CASE("GridKnn3f sub-cell samples: the lowest index of every occupied sub-cell, ascending", "[frontend][map]") {
+  std::mt19937_64 rng(29);
+  GridKnn3f grid;
+  for (const int r : {1, 2, 3, 4}) {
+    // A few thousand points on planes and in a blob, some far out (the hash path).
+    std::uniform_real_distribution<float> U(-5.0f, 5.0f);
+    std::vector<Eigen::Vector3f> pts(3000);
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      pts[i] = Eigen::Vector3f(U(rng), U(rng), i % 3 == 0 ? -1.5f : U(rng) * 0.3f);
+      if (r >= 3 && i % 7 == 0) pts[i] += Eigen::Vector3f(500.0f, -500.0f, 500.0f);
+    }
+    const double cell = 0.9;
+    grid.rebuild(pts, cell, r);
+    const std::vector<std::size_t> got = grid.subcellSamples();
+    // Brute force: sub-cell key per point (voxel edge cell / r), lowest index per key.
+    std::vector<std::pair<std::array<long long, 3>, std::size_t>> first;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      std::array<long long, 3> key{};
+      for (int a = 0; a < 3; ++a) key[std::size_t(a)] = static_cast<long long>(std::floor(double(pts[i][a]) / cell * r));
+      first.push_back({key, i});
+    }
+    std::sort(first.begin(), first.end());
+    std::vector<std::size_t> want;
+    for (std::size_t i = 0; i < first.size(); ++i)
+      if (i == 0 || first[i].first != first[i - 1].first) want.push_back(first[i].second);
+    std::sort(want.begin(), want.end());
+    CHECK(got == want);
+    CHECK(want.size() > 100);
+    if (r == 1) CHECK(want.size() < pts.size() / 4);
+  }
+  grid.rebuild({}, 1.0, 2);
+  CHECK(grid.subcellSamples().empty());
+  grid.rebuild({Eigen::Vector3f(1.0f, 2.0f, 3.0f)}, 1.0);  // subcells 0: no sampling
+  CHECK(grid.subcellSamples().empty());
+}
+
 TEST_CASE("LocalMap kNN is exact within the search radius (vs brute force)", "[frontend][map]") {
   LocalMapOptions o;
   o.min_point_spacing_m = 0.0;
