@@ -74,6 +74,9 @@ bool Options::is_valid(std::string* why) const {
   TRAIL_REQUIRE_POSITIVE(still_max_gyro_rads)
   TRAIL_REQUIRE_POSITIVE(still_max_acc_std_mps2)
 #undef TRAIL_REQUIRE_POSITIVE
+  // The candidate voxels are the normals' 1 m neighbour cells split 1..4 per axis.
+  if (!(normal_voxel_m >= 0.25 && normal_voxel_m <= 1.0))
+    return fail(why, "normal_voxel_m", "must be in [0.25, 1] (the 1 m neighbour cell split 1..4 per axis)");
   if (!(tau > 0.0 && tau < 1.0)) return fail(why, "tau", "must be in (0, 1)");
   if (!(eta >= 0.0 && std::isfinite(eta))) return fail(why, "eta", "must be >= 0");
   if (!(sphericity_floor > 0.0 && sphericity_floor <= 1.0))

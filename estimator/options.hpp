@@ -68,7 +68,8 @@ struct Options {
   // --- LiDAR -------------------------------------------------------------------------
   double min_range_m = 0.5;
   double max_range_m = 60.0;
-  double normal_voxel_m = 0.5;     ///< subsample for scan normals (one per voxel)
+  double normal_voxel_m = 0.5;     ///< subsample for scan normals (one per voxel), in [0.25, 1]: the
+                                   ///< 1 m neighbour cell split round(1 / normal_voxel_m) per axis
   int max_normal_samples = 300;    ///< cap on normal candidates (N needs a few hundred)
   int max_normal_support = 2500;   ///< cap on the points the normals' kd-tree is built over
   double residual_voxel_m = 0.4;   ///< subsample for point-to-plane residuals

@@ -20,6 +20,13 @@ TEST_CASE("estimator: invalid options are rejected at construction with the fiel
   estimator::Options ok;
   std::string why;
   CHECK(ok.is_valid(&why));
+  // The normals' candidate voxel must split the 1 m neighbour cell 1..4 times per axis.
+  for (const double v : {0.2, 1.5}) {
+    estimator::Options bad;
+    bad.normal_voxel_m = v;
+    CHECK_FALSE(bad.is_valid(&why));
+    CHECK(why.find("normal_voxel_m") != std::string::npos);
+  }
 }
 
 TEST_CASE("estimator: non-finite and out-of-order input is rejected with a message",
