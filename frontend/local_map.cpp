@@ -16,21 +16,44 @@ namespace trail::frontend {
 namespace {
 constexpr std::size_t kMaxK = 64;
 
-/// Sorted (ascending) fixed-capacity top-k buffer.
+/// The k nearest candidates seen so far. Candidates are appended without a data-dependent
+/// branch (each is written, and kept when within thr) and cut back to the best k by
+/// select(), which ranks them by counting: (distance, arrival) order, so of equal distances
+/// the first seen wins. After select() the k are sorted and thr is the k-th distance.
 struct TopK {
+  static constexpr std::size_t kChunk = 64;            // points appended between selects
+  static constexpr std::size_t kBuf = kMaxK + kChunk;  // room for k plus one chunk
   std::size_t k = 0, n = 0;
-  std::array<float, kMaxK> d2{};
-  std::array<const Eigen::Vector3f*, kMaxK> p{};
-  float worst(float max_d2) const { return n < k ? max_d2 : d2[n - 1]; }
-  void push(float dist2, const Eigen::Vector3f* pt) {
-    std::size_t i = n < k ? n++ : n - 1;
-    while (i > 0 && d2[i - 1] > dist2) {
-      d2[i] = d2[i - 1];
-      p[i] = p[i - 1];
-      --i;
+  float thr = 0.0f;  // keep d2 <= thr
+  std::array<float, kBuf> d2;
+  std::array<const Eigen::Vector3f*, kBuf> p;
+  std::array<float, kMaxK + 1> rd;
+  std::array<const Eigen::Vector3f*, kMaxK + 1> rp;
+
+  void reset(float max_d2) {
+    n = 0;
+    thr = max_d2;
+  }
+  bool full() const { return n >= k; }
+  void append(float dist2, const Eigen::Vector3f* pt) {
+    d2[n] = dist2;
+    p[n] = pt;
+    n += dist2 <= thr ? 1 : 0;
+  }
+  void select() {
+    const std::size_t m = std::min(n, k);
+    for (std::size_t i = 0; i < n; ++i) {
+      const float di = d2[i];
+      std::size_t r = 0;
+      for (std::size_t j = 0; j < n; ++j) r += (d2[j] < di) | ((d2[j] == di) & (j < i));
+      const std::size_t slot = std::min(r, k);  // slot k collects the rejected
+      rd[slot] = di;
+      rp[slot] = p[i];
     }
-    d2[i] = dist2;
-    p[i] = pt;
+    std::copy(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(m), d2.begin());
+    std::copy(rp.begin(), rp.begin() + static_cast<std::ptrdiff_t>(m), p.begin());
+    n = m;
+    if (n == k) thr = d2[k - 1];
   }
 };
 }  // namespace
@@ -185,24 +208,26 @@ void searchCells(const detail::FlatKeyIndex& index, const Cells& cells, const st
     }
   }
   std::sort(buf, buf + n, [](const Cand& a, const Cand& b) { return a.gap2 < b.gap2; });
+  top->reset(max_d2);
   for (int i = 0; i < n; ++i) {
-    if (buf[i].gap2 > top->worst(max_d2)) break;
+    if (buf[i].gap2 > top->thr) break;
     const std::uint32_t id = index.find(detail::packVoxel(c0.x() + buf[i].dx, c0.y() + buf[i].dy, c0.z() + buf[i].dz));
     if (id == detail::FlatKeyIndex::kNone) continue;
     const auto& cell = cells[id];
     const Eigen::Vector3f* base = pool.data() + std::size_t{cell.slot} * cap;
-    // Distances of a chunk first (a branch-free loop the compiler vectorises), then the
-    // few candidates under the current k-th distance.
-    constexpr std::uint32_t kChunk = 64;
+    // Distances of a chunk first (a branch-free loop the compiler vectorises), appended,
+    // then cut to the best k, whose k-th distance prunes the cells after.
+    constexpr std::uint32_t kChunk = TopK::kChunk;
     std::array<float, kChunk> d2;
     for (std::uint32_t j0 = 0; j0 < cell.count; j0 += kChunk) {
       const std::uint32_t m = std::min(kChunk, cell.count - j0);
       const Eigen::Vector3f* pts = base + j0;
       for (std::uint32_t j = 0; j < m; ++j) d2[j] = (pts[j] - qf).squaredNorm();
-      for (std::uint32_t j = 0; j < m; ++j)
-        if (d2[j] <= max_d2 && (top->n < top->k || d2[j] < top->d2[top->n - 1])) top->push(d2[j], base + j0 + j);
+      for (std::uint32_t j = 0; j < m; ++j) top->append(d2[j], pts + j);
+      if (top->full()) top->select();
     }
   }
+  top->select();  // sorted, also when fewer than k were found
 }
 
 /// Exact k nearest within max_dist_m. Tries a ball of half a cell first (at most 8 cells):
@@ -213,8 +238,7 @@ void searchTwoStage(const detail::FlatKeyIndex& index, const Cells& cells, const
   const double first = 0.5 * cell_m;
   if (max_dist_m > first) {
     searchCells(index, cells, pool, cap, cell_m, q, first, top);
-    if (top->n == top->k) return;
-    top->n = 0;
+    if (top->full()) return;
   }
   searchCells(index, cells, pool, cap, cell_m, q, max_dist_m, top);
 }
