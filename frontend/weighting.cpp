@@ -64,11 +64,15 @@ RadarWeights computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R
   if (w.d == 0 || q == 0) return w;
 
   // Eq. (zj_def) z_j = U_d^T R_L_R l_j; a_j = |z_j|^2, Eq. (alignment-score); M, Eq. (M_def).
-  const Eigen::MatrixXd P = w.U_d.transpose() * R_L_R;  // d x 3
+  // d <= 2: fixed-capacity matrices, no heap allocation per detection.
+  using Pd = Eigen::Matrix<double, Eigen::Dynamic, 3, 0, 2, 3>;
+  using Zd = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2, 1>;
+  using Md = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2, 2>;
+  const Pd P = w.U_d.transpose() * R_L_R;  // d x 3
   std::vector<double> a(q);
-  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(w.d, w.d);
+  Md M = Md::Zero(w.d, w.d);
   for (std::size_t j = 0; j < q; ++j) {
-    const Eigen::VectorXd z = P * los_R[j];
+    const Zd z = P * los_R[j];
     a[j] = z.squaredNorm();
     M.noalias() += z * z.transpose();
   }
