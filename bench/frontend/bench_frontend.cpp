@@ -2,6 +2,7 @@
 // map insert and plane association, and the kd-tree alternatives the map design avoids.
 #include <benchmark/benchmark.h>
 
+#include <memory>
 #include <random>
 
 #include "frontend/frontend.hpp"
@@ -13,16 +14,19 @@ namespace syn = trail::frontend::testing;
 namespace {
 
 /// ~20k raw points of a corridor-like room seen from the origin (floor, walls, ceiling,
-/// a few boxes), with 2 cm noise.
-std::vector<trail::sensors::LidarPoint> rawScan() {
-  std::mt19937_64 rng(99);
+/// a few boxes), with 2 cm noise. Other seeds give other rooms (width, height, boxes).
+std::vector<trail::sensors::LidarPoint> rawScan(unsigned seed = 99) {
+  std::mt19937_64 rng(seed);
   std::vector<Eigen::Vector3d> p;
-  syn::addPatch(&p, {-15, -3, -1}, {30, 0, 0}, {0, 6, 0}, 7000, 0.02, rng);  // floor
-  syn::addPatch(&p, {-15, -3, 2}, {30, 0, 0}, {0, 6, 0}, 3000, 0.02, rng);   // ceiling
-  syn::addPatch(&p, {-15, -3, -1}, {30, 0, 0}, {0, 0, 3}, 4500, 0.02, rng);  // walls
-  syn::addPatch(&p, {-15, 3, -1}, {30, 0, 0}, {0, 0, 3}, 4500, 0.02, rng);
-  syn::addPatch(&p, {4, -3, -1}, {0, 1, 0}, {0, 0, 1}, 500, 0.02, rng);      // a box
-  syn::addPatch(&p, {-6, 2, -1}, {1, 0, 0}, {0, 0, 1}, 500, 0.02, rng);
+  const double w = seed == 99 ? 3.0 : std::uniform_real_distribution<double>(2.0, 5.0)(rng);
+  const double h = seed == 99 ? 2.0 : std::uniform_real_distribution<double>(1.5, 4.0)(rng);
+  syn::addPatch(&p, {-15, -w, -1}, {30, 0, 0}, {0, 2 * w, 0}, 7000, 0.02, rng);  // floor
+  syn::addPatch(&p, {-15, -w, h}, {30, 0, 0}, {0, 2 * w, 0}, 3000, 0.02, rng);   // ceiling
+  syn::addPatch(&p, {-15, -w, -1}, {30, 0, 0}, {0, 0, h + 1}, 4500, 0.02, rng);  // walls
+  syn::addPatch(&p, {-15, w, -1}, {30, 0, 0}, {0, 0, h + 1}, 4500, 0.02, rng);
+  std::uniform_real_distribution<double> bx(-12.0, 12.0);
+  syn::addPatch(&p, {seed == 99 ? 4.0 : bx(rng), -w, -1}, {0, 1, 0}, {0, 0, 1}, 500, 0.02, rng);  // a box
+  syn::addPatch(&p, {seed == 99 ? -6.0 : bx(rng), w - 1, -1}, {1, 0, 0}, {0, 0, 1}, 500, 0.02, rng);
   std::vector<trail::sensors::LidarPoint> s(p.size());
   for (std::size_t i = 0; i < p.size(); ++i) {
     s[i].p_L = p[i].cast<float>();
@@ -85,6 +89,35 @@ void BM_NormalsDiagnosis(benchmark::State& state) {
 }
 BENCHMARK(BM_NormalsDiagnosis)->Unit(benchmark::kMillisecond);
 
+/// The estimator's scan normals (NormalOptions as the estimator sets them: <= 300 samples,
+/// <= 2500 support points) over 32 different rooms in turn (arg 1), or one room repeated
+/// (arg 0). Repeating one input lets the branch predictor learn the kNN's comparisons; the
+/// estimator never sees a scan twice, so the cycled figure is the one to quote.
+void BM_ScanNormals(benchmark::State& state) {
+  const bool cycle = state.range(0) != 0;
+  std::vector<std::vector<Eigen::Vector3f>> scans;
+  for (unsigned s = 0; s < (cycle ? 32u : 1u); ++s) {
+    const auto pre = preprocess(rawScan(1000 + s), PreprocessOptions{});
+    std::vector<Eigen::Vector3f> f;
+    for (std::size_t i = 0; i < capCount(pre.size(), 2500); ++i) f.push_back(pre[capIndex(i, pre.size(), capCount(pre.size(), 2500))].p_L);
+    scans.push_back(std::move(f));
+  }
+  NormalOptions no;
+  no.max_samples = 300;
+  no.max_support_points = 2500;
+  ScanNormalEstimator est;
+  std::size_t i = 0, normals = 0, calls = 0;
+  for (auto _ : state) {
+    const ScanNormals& sn = est.run(scans[i], no, 1);
+    benchmark::DoNotOptimize(diagnoseDegeneracy(sn.normals).d);
+    normals += sn.normals.size();
+    ++calls;
+    i = (i + 1) % scans.size();
+  }
+  state.counters["normals"] = double(normals) / double(std::max<std::size_t>(calls, 1));
+}
+BENCHMARK(BM_ScanNormals)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
 void BM_Reweight(benchmark::State& state) {
   Degeneracy dg;
   dg.valid = true;
@@ -135,11 +168,20 @@ MapFixture& fixture() {
 
 void BM_MapInsertScan(benchmark::State& state) {
   auto& f = fixture();
+  // Outside the timing: a fresh copy of the map, which then takes the scan 500 m away once
+  // (cropped at once, leaving its cell slots free). A copy has no spare capacity, and its
+  // first new cell would regrow the whole point pool (page faults, 20 ms here); a long-lived
+  // map such as the estimator's reuses the slots of cells it dropped, as the timed insert does.
+  std::vector<Eigen::Vector3d> far = f.scan;
+  for (auto& p : far) p.x() += 500.0;
+  std::unique_ptr<LocalMap> m;
   for (auto _ : state) {
     state.PauseTiming();
-    LocalMap m = f.map;
+    m.reset();
+    m = std::make_unique<LocalMap>(f.map);
+    m->insert(far, Eigen::Vector3d::Zero());
     state.ResumeTiming();
-    benchmark::DoNotOptimize(m.insert(f.scan, Eigen::Vector3d::Zero()));
+    benchmark::DoNotOptimize(m->insert(f.scan, Eigen::Vector3d::Zero()));
   }
   state.counters["map_pts"] = double(f.map.size());
 }
