@@ -135,7 +135,11 @@ std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
       scan = &scans.front();
       t_b = scan->t_end;
     }
-    if (last_imu_t < t_b) {
+    // DESIGN.md 5 (time): the window waits until the IMU covers t_b. Sensors on one clock
+    // tick together, but their times are computed separately (k / f_imu, k / f_lidar) and
+    // may land an ulp apart: without the tolerance a scan whose end falls on an IMU tick
+    // waited a whole IMU period (5 ms at 200 Hz) in a third of the cases.
+    if (last_imu_t < t_b - kImuCoverTolerance_s) {
       if (at_end && scan) {
         ScanResult r;
         r.t = t_b;

@@ -67,6 +67,8 @@ struct Estimator::Impl {
   std::deque<sensors::RadarFrame> radar;
   std::deque<sensors::LidarScan> scans;
   double last_imu_t = -std::numeric_limits<double>::infinity();
+  /// [s] an IMU sample this close before a window end covers it (timestamp rounding).
+  static constexpr double kImuCoverTolerance_s = 1e-6;
   double last_radar_t = -std::numeric_limits<double>::infinity();
   double last_scan_t = -std::numeric_limits<double>::infinity();
 

@@ -2,8 +2,10 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "estimator/estimator.hpp"
+#include "sensors/simulator.hpp"
 
 using namespace trail;
 
@@ -57,4 +59,44 @@ TEST_CASE("estimator: non-finite and out-of-order input is rejected with a messa
   CHECK_FALSE(est.add_radar(f).accepted);
   // Nothing processed, nothing crashed.
   CHECK(est.process().empty());
+}
+
+TEST_CASE("estimator: a scan ending on an IMU tick gets its pose at that tick", "[estimator]") {
+  // The simulator's IMU ticks at k / 200 s and its scans end at j / 10 s: the same instants,
+  // computed separately, so about a third of the tick times fall an ulp before the scan
+  // end. Fed one measurement at a time, each scan's pose must come with the IMU sample at
+  // its end, not one IMU period (5 ms) later.
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  sensors::SimOptions so;
+  so.seed = 5;
+  so.duration_s = 5.0;
+  so.lidar_points_per_scan = 2000;
+  sensors::Simulator sim(scene, so);
+  estimator::Estimator est(estimator::Options{}, sim.calibration());
+  int on_tick = 0, late = 0, ulp_before = 0;
+  auto collect = [&](double t_fed) {
+    for (const auto& r : est.process()) {
+      if (!r.has_pose || r.diag.status == "startup") continue;
+      if (std::abs(t_fed - r.t) < 1e-9) ++on_tick;
+      else ++late;
+    }
+  };
+  sensors::SimChunk ch;
+  double prev_end = -1.0;
+  while (sim.next(&ch)) {
+    for (auto& f : ch.radar) REQUIRE(est.add_radar(std::move(f)).accepted);
+    for (const auto& s : ch.imu) {
+      REQUIRE(est.add_imu(s).accepted);
+      if (s.t < prev_end && prev_end - s.t < 1e-9) ++ulp_before;  // the previous scan's end tick
+      collect(s.t);
+    }
+    REQUIRE(est.add_lidar(std::move(ch.scan)).accepted);
+    collect(ch.t_end);
+    prev_end = ch.t_end;
+  }
+  CHECK(ulp_before > 3);  // the case arises in this stream
+  CHECK(on_tick > 20);
+  CHECK(late == 0);
 }
