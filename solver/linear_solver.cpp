@@ -1,5 +1,7 @@
 #include "solver/linear_solver.hpp"
 
+#include "solver/per_dimension.hpp"
+
 #include <cholmod.h>
 
 #include <Eigen/Cholesky>
@@ -77,6 +79,11 @@ namespace {
 class DenseLdlt final : public LinearSolver {
  public:
   bool factorize(const BlockSparseSymmetric& H, std::string* message) override {
+    // One dense matrix and factorisation per recent dimension: no reallocation when a
+    // window's size alternates (per_dimension.hpp).
+    cur_ = &per_dim_.get(H.dim(), [](int, Factor*) {});
+    Eigen::MatrixXd& A_ = cur_->A;
+    Eigen::LDLT<Eigen::MatrixXd>& ldlt_ = cur_->ldlt;
     H.to_dense(&A_);
     ldlt_.compute(A_);
     if (ldlt_.info() != Eigen::Success) {
@@ -107,13 +114,17 @@ class DenseLdlt final : public LinearSolver {
       if (message) *message = "dense LDLT: no valid factorisation";
       return false;
     }
-    *x = ldlt_.solve(rhs);
+    *x = cur_->ldlt.solve(rhs);
     return true;
   }
 
  private:
-  Eigen::MatrixXd A_;
-  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  struct Factor {
+    Eigen::MatrixXd A;
+    Eigen::LDLT<Eigen::MatrixXd> ldlt;
+  };
+  detail::PerDimension<Factor> per_dim_;
+  Factor* cur_ = nullptr;
   bool ok_ = false;
 };
 

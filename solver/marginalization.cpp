@@ -24,8 +24,12 @@ struct MarginalizationAccess {
 bool PriorFactor::evaluate(double* residual, double* jacobian) const {
   const int m = dim();
   const int n = 3 * static_cast<int>(blocks_.size());
-  Eigen::VectorXd dx(n);
-  std::vector<Eigen::Matrix3d> jr_inv;
+  // Per-thread scratch: no heap allocation once it has grown (evaluation may run on any of
+  // the solver's threads).
+  thread_local std::vector<double> dx_buf;
+  thread_local std::vector<Eigen::Matrix3d> jr_inv;
+  if (dx_buf.size() < static_cast<std::size_t>(n)) dx_buf.resize(static_cast<std::size_t>(n));
+  Eigen::Map<Eigen::VectorXd> dx(dx_buf.data(), n);
   if (jacobian) jr_inv.resize(blocks_.size());
   for (std::size_t i = 0; i < blocks_.size(); ++i) {
     const KeptBlock& b = blocks_[i];
@@ -38,12 +42,14 @@ bool PriorFactor::evaluate(double* residual, double* jacobian) const {
       dx.segment<3>(3 * i) = Eigen::Map<const Eigen::Vector3d>(b.data) - b.v0;
     }
   }
-  Eigen::Map<Eigen::VectorXd>(residual, m) = r0_ + J_ * dx;
+  Eigen::Map<Eigen::VectorXd> res(residual, m);
+  res = r0_;
+  res.noalias() += J_ * dx;  // noalias: no temporary for the product
   if (jacobian) {
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jout(jacobian, m, n);
     for (std::size_t i = 0; i < blocks_.size(); ++i) {
       if (blocks_[i].kind == BlockKind::Rotation)
-        Jout.middleCols<3>(3 * i) = J_.middleCols<3>(3 * i) * jr_inv[i];
+        Jout.middleCols<3>(3 * i).noalias() = J_.middleCols<3>(3 * i) * jr_inv[i];
       else
         Jout.middleCols<3>(3 * i) = J_.middleCols<3>(3 * i);
     }

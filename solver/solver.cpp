@@ -1,5 +1,7 @@
 #include "solver/solver.hpp"
 
+#include "solver/per_dimension.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -220,10 +222,14 @@ struct Solver::Impl {
   Evaluation eval, trial;
   std::vector<std::vector<double>> chunk_buf;
   Linearization final_lin;  // problem == nullptr: none held
-  // The GN/LM loop's buffers, members so that a solve of the same size as the last one
-  // reuses their storage (no allocation in steady state).
+  // The GN/LM loop's buffers, members so that a solve reuses their storage (no allocation
+  // in steady state). An Eigen vector reallocates whenever its size changes, and a sliding
+  // window's size alternates between a few values, so the vectors are kept per dimension.
   BlockSparseSymmetric H, Hd;
-  Eigen::VectorXd g, dx, neg_g, D;
+  struct StepVectors {
+    Eigen::VectorXd g, dx, neg_g, D;
+  };
+  detail::PerDimension<StepVectors> step_vectors;
   std::vector<double> backup;
 
   bool caller_arena = false;  // SolverOptions::use_caller_arena of the running solve
@@ -371,8 +377,10 @@ struct Solver::Impl {
     const int nchunks = static_cast<int>(P.chunk_start.size()) - 1;
     const std::size_t nh = P.H.values.size();
     const int nf = P.H.num_blocks;
-    chunk_buf.resize(nchunks);
-    run_scratch.resize(nchunks);
+    // Grown, never shrunk: a window with fewer chunks must not free buffers the next one
+    // would allocate again.
+    if (chunk_buf.size() < std::size_t(nchunks)) chunk_buf.resize(nchunks);
+    if (run_scratch.size() < std::size_t(nchunks)) run_scratch.resize(nchunks);
     parallel(threads, nchunks, [&](int c0, int c1) {
       for (int c = c0; c < c1; ++c) {
         std::vector<double>& buf = chunk_buf[c];
@@ -508,7 +516,13 @@ SolverResult Solver::solve(Problem& problem) {
 
   BlockSparseSymmetric& H = I.H;
   BlockSparseSymmetric& Hd = I.Hd;
-  Eigen::VectorXd &g = I.g, &dx = I.dx, &neg_g = I.neg_g, &D = I.D;
+  Impl::StepVectors& V = I.step_vectors.get(3 * nf, [](int dim, Impl::StepVectors* v) {
+    v->g.resize(dim);
+    v->dx.resize(dim);
+    v->neg_g.resize(dim);
+    v->D.resize(dim);
+  });
+  Eigen::VectorXd &g = V.g, &dx = V.dx, &neg_g = V.neg_g, &D = V.D;
   std::vector<double>& backup = I.backup;
   double mu = o.initial_damping, nu = 2.0;
   bool need_assemble = true;

@@ -338,8 +338,9 @@ Scenario make_scenario(unsigned seed) {
   return s;
 }
 
-/// Builds the problem over state x (reset to the scenario's initial values).
-void build_problem(const Scenario& s, State* x, Problem* P) {
+/// Builds the problem over state x (reset to the scenario's initial values). fix_second
+/// also holds knot 1: 6 fewer free dimensions, as a window covering one knot fewer.
+void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = false) {
   *x = s.initial;
   BlockId R[kKnots], p[kKnots];
   for (int k = 0; k < kKnots; ++k) {
@@ -350,6 +351,10 @@ void build_problem(const Scenario& s, State* x, Problem* P) {
                 grav = P->add_vector_block(&x->grav);
   P->set_fixed(R[0]);
   P->set_fixed(p[0]);
+  if (fix_second) {
+    P->set_fixed(R[1]);
+    P->set_fixed(p[1]);
+  }
   const double w_plane = 1.0 / (0.01 * 0.01), w_dop = 1.0 / (0.02 * 0.02), w_imu = 1.0 / (0.01 * 0.01);
   std::size_t ip = 0, id = 0, ii = 0;
   for (int seg = 0; seg < kSegments; ++seg) {
@@ -484,6 +489,36 @@ TEST_CASE("Steady-state solve makes no heap allocation (serial, dense)", "[solve
       CHECK(std::memcmp(&r.first.final_cost, &r.second.final_cost, sizeof(double)) == 0);
       CHECK(same_state(r.x1, r.x2));
     }
+}
+
+TEST_CASE("Solves whose size alternates make no heap allocation once both sizes were seen", "[solver][alloc]") {
+  // A sliding window's free dimension alternates between a few values; Eigen vectors and
+  // matrices reallocate on every size change unless the solver keeps them per dimension.
+  // Dense only: CHOLMOD analyses every new sparsity pattern afresh (its symbolic factor is
+  // cached for one pattern; the same-pattern case is the test above).
+  const Scenario s = make_scenario(11);
+  for (const LinearSolverType ls : {LinearSolverType::Dense}) {
+    Solver solver(options(1, ls));
+    State x;
+    SolverResult big, small;
+    for (int round = 0; round < 3; ++round) {
+      for (const bool fix_second : {false, true}) {
+        Problem P;
+        build_problem(s, &x, &P, fix_second);
+        const AllocCount a = count_allocations([&] { (fix_second ? small : big) = solver.solve(P); });
+        INFO("round " << round
+                              << ", " << (fix_second ? "smaller" : "larger") << " problem: " << a.mallocs
+                              << " allocations (" << a.news << " operator new)");
+        if (round > 0) {
+          CHECK(a.mallocs == 0);
+          CHECK(a.news == 0);
+        }
+      }
+    }
+    CHECK(big.usable());
+    CHECK(small.usable());
+    CHECK(big.num_free_dof == small.num_free_dof + 6);
+  }
 }
 
 TEST_CASE("Steady-state solve with two threads matches serial; allocations reported", "[solver][alloc]") {
