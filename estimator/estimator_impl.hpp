@@ -128,6 +128,21 @@ struct Estimator::Impl {
   frontend::Degeneracy diagnose_scan(const std::vector<sensors::LidarPoint>& base, double t_a, double t_b,
                                      double* ms_normals);
   void add_base_residuals(solver::Problem& P, const WindowInputs& w, const std::vector<double>* doppler_scale);
+  /// A LiDAR point kept for the point-to-plane residuals: its time and LiDAR-frame position.
+  struct PlanePoint {
+    double t;
+    Vector3d p_L;
+  };
+  /// Point-to-plane residuals of points[i] against matches[i] for i in `which` (time order:
+  /// consecutive points share a spline segment's blocks).
+  void add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
+                           const std::vector<std::optional<frontend::PlaneMatch>>& matches,
+                           const std::vector<std::size_t>& which);
+  /// Step 8: the prior from `last` (linearised at lin when given), keeping c_i, i >= s_b, and
+  /// the biases; sets prior, prior_tags, need_reanchor and the diagnostics' prior trace and
+  /// marginalisation time.
+  void marginalise_window(const solver::Problem& last, const solver::Linearization* lin, int s_a, int s_b,
+                          ScanDiagnostics* diag);
   /// The window's radar inliers (DESIGN.md 5 step 2); counts go to diag, a re-acquisition
   /// by RANSAC after a locked-out gate to *gate_note.
   std::vector<DopplerObs> filter_radar(const std::vector<sensors::RadarFrame>& frames,

@@ -20,11 +20,6 @@ namespace {
 /// residual of window k touches a control point an earlier window marginalised.
 bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
 
-struct PlanePoint {
-  double t;
-  Eigen::Vector3d p_L;
-};
-
 /// The window's IMU samples, half-open [t_a, t_b), and the pseudo-samples that bridge its
 /// gaps: samples farther apart than imu_gap_s (counting the samples just outside the
 /// window) get one every 10 ms, otherwise those control points are free along any
@@ -447,6 +442,67 @@ frontend::Degeneracy Estimator::Impl::diagnose_scan(const std::vector<sensors::L
   return deg;
 }
 
+void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
+                                           const std::vector<std::optional<frontend::PlaneMatch>>& matches,
+                                           const std::vector<std::size_t>& which) {
+  int seg_prev = -1;
+  std::vector<solver::BlockId> seg_blocks;
+  for (std::size_t i : which) {
+    const int s = traj->rot.segment(points[i].t).s;
+    if (s != seg_prev) {
+      seg_blocks = spline_blocks(P, *traj, s, true);
+      seg_prev = s;
+    }
+    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W, matches[i]->q_W),
+                   seg_blocks,
+                   solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
+  }
+}
+
+// 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
+// The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
+// problem is marginalised, so no block can linger in the prior unidentified.
+void Estimator::Impl::marginalise_window(const solver::Problem& last, const solver::Linearization* lin, int s_a,
+                                         int s_b, ScanDiagnostics* diag) {
+  const auto t_marg = Clock::now();
+  const int i_lo = std::max(0, s_a - 4);
+  auto classify = [&](const double* d, BlockTag* tag) {
+    for (int c = i_lo; c < int(traj->size()); ++c) {
+      if (d == traj->rot.cp(c).data()) { *tag = {BlockTag::kRot, c}; return true; }
+      if (d == traj->pos.cp(c).data()) { *tag = {BlockTag::kPos, c}; return true; }
+    }
+    if (d == bg.data()) { *tag = {BlockTag::kBg, 0}; return true; }
+    if (d == ba.data()) { *tag = {BlockTag::kBa, 0}; return true; }
+    return false;
+  };
+  std::vector<solver::BlockId> remove;
+  for (std::size_t id = 0; id < last.num_blocks(); ++id) {
+    BlockTag tag{BlockTag::kRot, 0};
+    const bool known = classify(last.block_data(solver::BlockId(id)), &tag);
+    const bool keep = known && (((tag.kind == BlockTag::kRot || tag.kind == BlockTag::kPos) &&
+                                 tag.index >= s_b) ||
+                                tag.kind == BlockTag::kBg || tag.kind == BlockTag::kBa);
+    if (!keep) remove.push_back(solver::BlockId(id));
+  }
+  solver::MarginalizationResult mr;
+  prior = solver::marginalize(last, remove, {}, &mr, lin);
+  prior_tags.clear();
+  double pos_trace = 0.0;
+  for (std::size_t i = 0; i < prior.blocks().size(); ++i) {
+    BlockTag tag{BlockTag::kRot, 0};
+    classify(prior.blocks()[i].data, &tag);  // kept blocks are known by construction
+    if (tag.kind == BlockTag::kPos) pos_trace += prior.information_trace(int(i));
+    prior_tags.push_back(tag);
+  }
+  diag->prior_pos_info_trace = pos_trace;
+  need_reanchor = prior.empty();
+  if (!mr.ok) {
+    notes.push_back("window " + std::to_string(diag->scan_id) + ": marginalisation failed: " +
+                    mr.message);
+  }
+  diag->ms_marginalisation = ms_since(t_marg);
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -627,23 +683,6 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::vector<Eigen::Vector3d> x_moved;
   std::vector<std::size_t> moved;
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
-  auto add_lidar = [&](solver::Problem& P, const std::vector<std::size_t>& pts) {
-    // Points come in time order: consecutive ones share a segment and its 8 blocks.
-    int seg_prev = -1;
-    std::vector<solver::BlockId> seg_blocks;
-    for (std::size_t i : pts) {
-      const int s = traj->rot.segment(plane_pts[i].t).s;
-      if (s != seg_prev) {
-        seg_blocks = spline_blocks(P, *traj, s, true);
-        seg_prev = s;
-      }
-      P.add_residual(make_point_plane_factor(*traj, plane_pts[i].t, T_I_L, plane_pts[i].p_L,
-                                             assoc[i]->n_W, assoc[i]->q_W),
-                     seg_blocks,
-                     solver::ResidualWeight(weights.lidar, 1.0,
-                                            solver::Loss::huber(opt.lidar_huber_scale)));
-    }
-  };
   for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
     bool changed = round == 0;
     const auto t_as = Clock::now();
@@ -688,7 +727,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     const auto t_js = Clock::now();
     auto P = std::make_unique<solver::Problem>();
     add_base_residuals(*P, inputs, &dscale);
-    if (round_matches > 0) add_lidar(*P, good);
+    if (round_matches > 0) add_plane_residuals(*P, plane_pts, assoc, good);
     const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
                          "joint/" + std::to_string(round));
     diag.ms_joint_solve += ms_since(t_js);
@@ -717,54 +756,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
     auto Pn = std::make_unique<solver::Problem>();
     add_base_residuals(*Pn, inputs, nullptr);
-    add_lidar(*Pn, good_solved);
+    add_plane_residuals(*Pn, plane_pts, assoc, good_solved);
     last = std::move(Pn);
     lin = nullptr;  // evaluated by the marginalisation itself
   }
 
-  // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
-  // The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
-  // problem is marginalised, so no block can linger in the prior unidentified.
-  // The map update (step 9) needs only the solved spline: it runs beside the marginalisation.
-  auto marginalise = [&] {
-    const auto t_marg = Clock::now();
-    const int i_lo = std::max(0, s_a - 4);
-    auto classify = [&](const double* d, BlockTag* tag) {
-      for (int c = i_lo; c < int(traj->size()); ++c) {
-        if (d == traj->rot.cp(c).data()) { *tag = {BlockTag::kRot, c}; return true; }
-        if (d == traj->pos.cp(c).data()) { *tag = {BlockTag::kPos, c}; return true; }
-      }
-      if (d == bg.data()) { *tag = {BlockTag::kBg, 0}; return true; }
-      if (d == ba.data()) { *tag = {BlockTag::kBa, 0}; return true; }
-      return false;
-    };
-    std::vector<solver::BlockId> remove;
-    for (std::size_t id = 0; id < last->num_blocks(); ++id) {
-      BlockTag tag{BlockTag::kRot, 0};
-      const bool known = classify(last->block_data(solver::BlockId(id)), &tag);
-      const bool keep = known && (((tag.kind == BlockTag::kRot || tag.kind == BlockTag::kPos) &&
-                                   tag.index >= s_b) ||
-                                  tag.kind == BlockTag::kBg || tag.kind == BlockTag::kBa);
-      if (!keep) remove.push_back(solver::BlockId(id));
-    }
-    solver::MarginalizationResult mr;
-    prior = solver::marginalize(*last, remove, {}, &mr, lin);
-    prior_tags.clear();
-    double pos_trace = 0.0;
-    for (std::size_t i = 0; i < prior.blocks().size(); ++i) {
-      BlockTag tag{BlockTag::kRot, 0};
-      classify(prior.blocks()[i].data, &tag);  // kept blocks are known by construction
-      if (tag.kind == BlockTag::kPos) pos_trace += prior.information_trace(int(i));
-      prior_tags.push_back(tag);
-    }
-    diag.prior_pos_info_trace = pos_trace;
-    need_reanchor = prior.empty();
-    if (!mr.ok) {
-      notes.push_back("window " + std::to_string(diag.scan_id) + ": marginalisation failed: " +
-                      mr.message);
-    }
-    diag.ms_marginalisation = ms_since(t_marg);
-  };
+  // 8. Marginalisation (marginalise_window). The map update (step 9) needs only the solved
+  // spline: it runs beside the marginalisation.
+  auto marginalise = [&] { marginalise_window(*last, lin, s_a, s_b, &diag); };
 
   // 9. Map update with the deskewed scan; then emit the pose at t_b.
   auto update_map = [&] {
