@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
-#include <initializer_list>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -211,13 +210,6 @@ std::string met(bool ok) { return ok ? "met" : "**missed**"; }
 /// A Markdown table cell with the mean ATE and its success mark.
 std::string ate_cell(const Agg& g) { return sig3(g.ate) + mark(g); }
 
-/// One Markdown table row: `| first | c1 | c2 | ... |`.
-void md_row(std::ostream& md, const std::string& first, std::initializer_list<std::string> cells) {
-  md << "| " << first;
-  for (const auto& c : cells) md << " | " << c;
-  md << " |\n";
-}
-
 // ------------------------------------------------------------------------------------
 // Output
 
@@ -237,6 +229,37 @@ std::string command_line(const SuiteArgs& a) {
   if (a.duration > 0 && !(a.quick && a.duration == 8.0)) os << " --duration " << a.duration;
   if (a.jobs != 1) os << " --jobs " << a.jobs;
   return os.str();
+}
+
+/// Rows of a table comparing runs with and without an option (Tables 4c-4e): per scene the
+/// mean ATE of each column's run, then ATE ratios; in the JSON the columns with a key and the
+/// RTE of one run.
+struct OptionColumn {
+  std::string header, label, json_key;  // json_key empty: Markdown only
+};
+struct OptionRatio {
+  std::string header, numerator, denominator;  // run labels
+};
+void option_rows(std::ostream& md, std::ostream& js, const Results& R, const std::vector<std::string>& scenes,
+                 const std::vector<OptionColumn>& cols, const std::vector<OptionRatio>& ratios,
+                 const std::string& rte_label, const std::string& rte_key) {
+  md << "| scene |";
+  for (const auto& c : cols) md << " " << c.header << " |";
+  for (const auto& q : ratios) md << " " << q.header << " |";
+  md << "\n|---|";
+  for (std::size_t i = 0; i < cols.size() + ratios.size(); ++i) md << "---|";
+  md << "\n";
+  for (std::size_t si = 0; si < scenes.size(); ++si) {
+    const auto& sc = scenes[si];
+    md << "| " << sc << " |";
+    for (const auto& c : cols) md << " " << ate_cell(R.agg(sc, c.label)) << " |";
+    for (const auto& q : ratios) md << " " << fixed(R.agg(sc, q.numerator).ate / R.agg(sc, q.denominator).ate, 3) << " |";
+    md << "\n";
+    js << "    {\"scene\": " << json_str(sc);
+    for (const auto& c : cols)
+      if (!c.json_key.empty()) js << ", \"" << c.json_key << "\": " << num(R.agg(sc, c.label).ate);
+    js << ", \"" << rte_key << "\": " << num(R.agg(sc, rte_label).rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
+  }
 }
 
 }  // namespace
@@ -485,19 +508,10 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
           "`doppler_los_sigma_el_rad` / `_az_rad` = "
        << k_label(a.los_sigma_el_deg) << " / " << k_label(a.los_sigma_az_deg)
        << " deg, beyond the paper; default off), ATE [m], mean over seeds\n\n";
-    md << "| scene | lio | fixed | fixed, corrected | full | full, corrected | corrected full / lio |\n"
-          "|---|---|---|---|---|---|---|\n";
-    for (std::size_t si = 0; si < scenes.size(); ++si) {
-      const auto& sc = scenes[si];
-      const Agg lio = R.agg(sc, "lio"), fx = R.agg(sc, "fixed"), fxc = R.agg(sc, "fixed_eiv"),
-                full = R.agg(sc, "full"), fc = R.agg(sc, "full_eiv");
-      md_row(md, sc, {ate_cell(lio), ate_cell(fx), ate_cell(fxc), ate_cell(full), ate_cell(fc),
-                      fixed(fc.ate / lio.ate, 3)});
-      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
-         << ", \"fixed_corrected_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
-         << ", \"full_corrected_ate_m\": " << num(fc.ate) << ", \"full_corrected_rte_m_per_m\": "
-         << num(fc.rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
-    }
+    option_rows(md, js, R, scenes,
+                {{"lio", "lio", ""}, {"fixed", "fixed", "fixed_ate_m"}, {"fixed, corrected", "fixed_eiv", "fixed_corrected_ate_m"},
+                 {"full", "full", "full_ate_m"}, {"full, corrected", "full_eiv", "full_corrected_ate_m"}},
+                {{"corrected full / lio", "full_eiv", "lio"}}, "full_eiv", "full_corrected_rte_m_per_m");
   }
   js << "  ]},\n";
 
@@ -507,20 +521,12 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     md << "\n### Table 4d — plane association with the curvature gate (option `map_max_plane_curvature` = "
        << k_label(a.plane_curvature)
        << ", beyond DESIGN.md 5.7; default off), ATE [m], mean over seeds\n\n";
-    md << "| scene | lio | lio, gated | fixed | fixed, gated | full | full, gated | gated full / fixed | "
-          "gated full / lio |\n|---|---|---|---|---|---|---|---|---|\n";
-    for (std::size_t si = 0; si < scenes.size(); ++si) {
-      const auto& sc = scenes[si];
-      const Agg lio = R.agg(sc, "lio"), lc = R.agg(sc, "lio_curv"), fx = R.agg(sc, "fixed"),
-                fxc = R.agg(sc, "fixed_curv"), full = R.agg(sc, "full"), fc = R.agg(sc, "full_curv");
-      md_row(md, sc, {ate_cell(lio), ate_cell(lc), ate_cell(fx), ate_cell(fxc), ate_cell(full), ate_cell(fc),
-                      fixed(fc.ate / fxc.ate, 3), fixed(fc.ate / lc.ate, 3)});
-      js << "    {\"scene\": " << json_str(sc) << ", \"lio_ate_m\": " << num(lio.ate)
-         << ", \"lio_gated_ate_m\": " << num(lc.ate) << ", \"fixed_ate_m\": " << num(fx.ate)
-         << ", \"fixed_gated_ate_m\": " << num(fxc.ate) << ", \"full_ate_m\": " << num(full.ate)
-         << ", \"full_gated_ate_m\": " << num(fc.ate) << ", \"full_gated_rte_m_per_m\": " << num(fc.rte)
-         << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
-    }
+    option_rows(md, js, R, scenes,
+                {{"lio", "lio", "lio_ate_m"}, {"lio, gated", "lio_curv", "lio_gated_ate_m"}, {"fixed", "fixed", "fixed_ate_m"},
+                 {"fixed, gated", "fixed_curv", "fixed_gated_ate_m"}, {"full", "full", "full_ate_m"},
+                 {"full, gated", "full_curv", "full_gated_ate_m"}},
+                {{"gated full / fixed", "full_curv", "fixed_curv"}, {"gated full / lio", "full_curv", "lio_curv"}},
+                "full_curv", "full_gated_rte_m_per_m");
   }
   js << "  ]},\n";
 
@@ -530,18 +536,11 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     md << "\n### Table 4e — Doppler weights with a per-frame error floor (option `doppler_frame_sigma_mps` = "
        << k_label(a.doppler_frame_sigma)
        << ", beyond DESIGN.md section 4; default off), ATE [m], mean over seeds\n\n";
-    md << "| scene | lio | fixed | fixed, floored | full | full, floored | floored full / floored fixed | "
-          "floored full / lio |\n|---|---|---|---|---|---|---|---|\n";
-    for (std::size_t si = 0; si < scenes.size(); ++si) {
-      const auto& sc = scenes[si];
-      const Agg lio = R.agg(sc, "lio"), fx = R.agg(sc, "fixed"), fxf = R.agg(sc, "fixed_floor"),
-                full = R.agg(sc, "full"), ff = R.agg(sc, "full_floor");
-      md_row(md, sc, {ate_cell(lio), ate_cell(fx), ate_cell(fxf), ate_cell(full), ate_cell(ff),
-                      fixed(ff.ate / fxf.ate, 3), fixed(ff.ate / lio.ate, 3)});
-      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_floored_ate_m\": " << num(fxf.ate)
-         << ", \"full_floored_ate_m\": " << num(ff.ate) << ", \"full_floored_rte_m_per_m\": " << num(ff.rte)
-         << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
-    }
+    option_rows(md, js, R, scenes,
+                {{"lio", "lio", ""}, {"fixed", "fixed", ""}, {"fixed, floored", "fixed_floor", "fixed_floored_ate_m"},
+                 {"full", "full", ""}, {"full, floored", "full_floor", "full_floored_ate_m"}},
+                {{"floored full / floored fixed", "full_floor", "fixed_floor"}, {"floored full / lio", "full_floor", "lio"}},
+                "full_floor", "full_floored_rte_m_per_m");
   }
   js << "  ]},\n";
 
