@@ -1,5 +1,7 @@
 #include "solver/marginalization.hpp"
 
+#include <optional>
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
@@ -133,7 +135,7 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
   Eigen::MatrixXd JtJ;
   Eigen::VectorXd Jtr;
   // H(col a, col b) += M(3a.., 3b..) and g(col a) += v(3a..) for one residual's blocks.
-  auto scatter = [&](const std::vector<BlockId>& blocks, const Eigen::MatrixXd& M,
+  auto scatter = [&](const BlockSpan& blocks, const Eigen::MatrixXd& M,
                      const Eigen::VectorXd& v) {
     for (std::size_t a = 0; a < blocks.size(); ++a) {
       const int ca = col[blocks[a]];
@@ -149,12 +151,12 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
   // Consecutive one-dimensional residuals on one block list (LiDAR points of one segment):
   // their rows are stacked and summed with one product, then scattered once.
   struct {
-    const std::vector<BlockId>* blocks = nullptr;
+    std::optional<BlockSpan> blocks;  // a view into the problem's block list
     int cols = 0;
     std::vector<double> J, WJ, r;
   } run;
   auto flush_run = [&]() {
-    if (run.blocks == nullptr || run.r.empty()) return;
+    if (!run.blocks || run.r.empty()) return;
     const int n = static_cast<int>(run.r.size());
     const Eigen::Map<const RowMat> Jr(run.J.data(), n, run.cols);
     const Eigen::Map<const RowMat> WJr(run.WJ.data(), n, run.cols);
@@ -162,7 +164,7 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
     JtJ.noalias() = Jr.transpose() * WJr;
     Jtr.noalias() = WJr.transpose() * rr;
     scatter(*run.blocks, JtJ, Jtr);
-    run.blocks = nullptr;
+    run.blocks.reset();
     run.J.clear();
     run.WJ.clear();
     run.r.clear();
@@ -205,9 +207,9 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
     const Eigen::Map<const Eigen::VectorXd> rv(rp, dim);
     ++res.num_residuals_used;
     if (dim == 1) {  // join the run of one-dimensional residuals on this block list
-      if (run.blocks == nullptr || *run.blocks != blocks) {
+      if (!run.blocks || *run.blocks != blocks) {
         flush_run();
-        run.blocks = &blocks;
+        run.blocks = blocks;
         run.cols = cols;
       }
       run.J.insert(run.J.end(), Jp, Jp + cols);

@@ -1,5 +1,8 @@
 #include "solver/problem.hpp"
 
+#include <algorithm>
+#include <cstdint>
+
 #include <cassert>
 #include <cmath>
 
@@ -40,15 +43,33 @@ void apply_weight(const ResidualWeight& w, double sq, double* cost, double* asse
   *assembly_weight = w.weight * drho * w.scale;
 }
 
+std::size_t Problem::index_slot(const void* data) const {
+  // Fibonacci hashing of the address (its low bits are alignment).
+  const auto h = static_cast<std::size_t>(reinterpret_cast<std::uintptr_t>(data) * 0x9e3779b97f4a7c15ULL);
+  const std::size_t mask = index_.size() - 1;
+  for (std::size_t i = (h >> 16) & mask;; i = (i + 1) & mask)
+    if (index_[i].first == data || index_[i].first == nullptr) return i;
+}
+
 BlockId Problem::add_block(BlockKind kind, double* data) {
-  auto it = index_.find(data);
-  if (it != index_.end()) {
-    assert(blocks_[it->second].kind == kind && "memory registered with another block kind");
-    return it->second;
+  assert(data != nullptr);
+  if (2 * (blocks_.size() + 1) > index_.size()) {
+    // Grow (and rehash) before the insert: load stays <= 1/2.
+    std::size_t cap = 64;  // a power of two: index_slot masks
+    while (cap < 4 * (blocks_.size() + 1)) cap *= 2;
+    std::vector<std::pair<const void*, BlockId>> old(cap);
+    old.swap(index_);
+    for (const auto& e : old)
+      if (e.first) index_[index_slot(e.first)] = e;
+  }
+  auto& slot = index_[index_slot(data)];
+  if (slot.first) {
+    assert(blocks_[slot.second].kind == kind && "memory registered with another block kind");
+    return slot.second;
   }
   const BlockId id = static_cast<BlockId>(blocks_.size());
   blocks_.push_back({kind, data, false});
-  index_.emplace(data, id);
+  slot = {data, id};
   return id;
 }
 
@@ -58,11 +79,12 @@ BlockId Problem::add_vector_block(Eigen::Vector3d* v) { return add_block(BlockKi
 void Problem::set_fixed(BlockId id, bool fixed) { blocks_[id].fixed = fixed; }
 
 BlockId Problem::find_block(const void* memory) const {
-  auto it = index_.find(memory);
-  return it == index_.end() ? -1 : it->second;
+  if (index_.empty() || memory == nullptr) return -1;
+  const auto& e = index_[index_slot(memory)];
+  return e.first ? e.second : -1;
 }
 
-ResidualId Problem::add_residual(std::unique_ptr<ResidualBlock> residual, std::vector<BlockId> blocks,
+ResidualId Problem::add_residual(std::unique_ptr<ResidualBlock> residual, const std::vector<BlockId>& blocks,
                                  ResidualWeight w) {
   assert(residual && !blocks.empty());
   for (BlockId b : blocks) {
@@ -70,13 +92,15 @@ ResidualId Problem::add_residual(std::unique_ptr<ResidualBlock> residual, std::v
     assert(b >= 0 && b < static_cast<BlockId>(blocks_.size()));
   }
   const int dim = residual->dim();
-  residuals_.push_back({std::move(residual), std::move(blocks), w, dim});
+  const std::size_t first = block_ids_.size();
+  block_ids_.insert(block_ids_.end(), blocks.begin(), blocks.end());
+  residuals_.push_back({std::move(residual), first, blocks.size(), w, dim});
   return static_cast<ResidualId>(residuals_.size() - 1);
 }
 
-ResidualId Problem::add_residual(int dim, std::vector<BlockId> blocks, FunctionResidual::Fn fn,
+ResidualId Problem::add_residual(int dim, const std::vector<BlockId>& blocks, FunctionResidual::Fn fn,
                                  ResidualWeight w) {
-  return add_residual(std::make_unique<FunctionResidual>(dim, std::move(fn)), std::move(blocks), w);
+  return add_residual(std::make_unique<FunctionResidual>(dim, std::move(fn)), blocks, w);
 }
 
 double Problem::evaluate_cost(int* num_failed) const {

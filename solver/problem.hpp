@@ -24,7 +24,7 @@
 #include <cstddef>
 #include <functional>
 #include <memory>
-#include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace trail::solver {
@@ -88,6 +88,28 @@ struct ResidualWeight {
 /// Assembly weight and cost of one residual with squared norm sq = r^T r (section 4).
 void apply_weight(const ResidualWeight& w, double sq, double* cost, double* assembly_weight);
 
+/// A residual's block ids: a view into the problem's flat list (valid while the problem
+/// lives and no residual is added).
+class BlockSpan {
+ public:
+  BlockSpan(const BlockId* b, std::size_t n) : b_(b), n_(n) {}
+  const BlockId* begin() const { return b_; }
+  const BlockId* end() const { return b_ + n_; }
+  std::size_t size() const { return n_; }
+  BlockId operator[](std::size_t i) const { return b_[i]; }
+  bool operator==(const BlockSpan& o) const {
+    if (n_ != o.n_) return false;
+    for (std::size_t i = 0; i < n_; ++i)
+      if (b_[i] != o.b_[i]) return false;
+    return true;
+  }
+  bool operator!=(const BlockSpan& o) const { return !(*this == o); }
+
+ private:
+  const BlockId* b_;
+  std::size_t n_;
+};
+
 class Problem {
  public:
   Problem() = default;
@@ -105,10 +127,11 @@ class Problem {
   bool is_fixed(BlockId id) const { return blocks_[id].fixed; }
 
   /// Adds a residual over `blocks` (order = Jacobian column order). Returns its id.
-  ResidualId add_residual(std::unique_ptr<ResidualBlock> residual, std::vector<BlockId> blocks,
+  /// The ids are copied into one flat list (no allocation per residual once it has grown).
+  ResidualId add_residual(std::unique_ptr<ResidualBlock> residual, const std::vector<BlockId>& blocks,
                           ResidualWeight w = {});
   /// Convenience overload for callables.
-  ResidualId add_residual(int dim, std::vector<BlockId> blocks, FunctionResidual::Fn fn,
+  ResidualId add_residual(int dim, const std::vector<BlockId>& blocks, FunctionResidual::Fn fn,
                           ResidualWeight w = {});
   /// Re-sets the weight of a residual (e.g. after alpha/gamma are recomputed).
   void set_weight(ResidualId id, const ResidualWeight& w) { residuals_[id].weight = w; }
@@ -122,7 +145,9 @@ class Problem {
   BlockKind block_kind(BlockId id) const { return blocks_[id].kind; }
   double* block_data(BlockId id) const { return blocks_[id].data; }  ///< 9 (rotation) or 3 doubles
   const ResidualBlock& residual(ResidualId id) const { return *residuals_[id].block; }
-  const std::vector<BlockId>& residual_blocks(ResidualId id) const { return residuals_[id].blocks; }
+  BlockSpan residual_blocks(ResidualId id) const {
+    return {block_ids_.data() + residuals_[id].first_block, residuals_[id].num_blocks};
+  }
   int residual_dim(ResidualId id) const { return residuals_[id].dim; }
 
   /// Total cost 0.5 * sum scale * rho(s) at the current values (serial; skips failures).
@@ -139,15 +164,20 @@ class Problem {
   };
   struct Residual {
     std::unique_ptr<ResidualBlock> block;
-    std::vector<BlockId> blocks;
+    std::size_t first_block = 0, num_blocks = 0;  // in block_ids_
     ResidualWeight weight;
     int dim = 0;
   };
   BlockId add_block(BlockKind kind, double* data);
+  /// Slot of `data` in index_ (an empty slot when absent).
+  std::size_t index_slot(const void* data) const;
 
   std::vector<Block> blocks_;
   std::vector<Residual> residuals_;
-  std::unordered_map<const void*, BlockId> index_;
+  std::vector<BlockId> block_ids_;  // every residual's ids, back to back
+  // Memory -> BlockId: open addressing with linear probing, load <= 1/2 (a node-based map
+  // allocated once per block).
+  std::vector<std::pair<const void*, BlockId>> index_;
 };
 
 }  // namespace trail::solver

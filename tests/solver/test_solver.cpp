@@ -1,9 +1,11 @@
 // Assembly (serial vs TBB bit for bit), weights and losses, GN/LM terminations.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <vector>
 
 #include <tbb/task_arena.h>
 
@@ -417,4 +419,45 @@ TEST_CASE("use_caller_arena: a solve inside the caller's TBB arena equals the se
               std::memcmp(w->v[i].data(), w1.v[i].data(), 3 * sizeof(double)) == 0;
     CHECK(same);
   }
+}
+
+TEST_CASE("Problem: registering memory is idempotent and found again, across index growth", "[solver][problem]") {
+  // 3000 blocks: the memory -> id index rehashes many times on the way.
+  std::vector<Eigen::Vector3d> v(2000);
+  std::vector<Eigen::Matrix3d> R(1000, Eigen::Matrix3d::Identity());
+  Problem P;
+  std::vector<BlockId> ids;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    ids.push_back(P.add_vector_block(&v[i]));
+    if (i < R.size()) ids.push_back(P.add_rotation_block(&R[i]));
+  }
+  REQUIRE(P.num_blocks() == 3000);
+  std::vector<BlockId> sorted = ids;
+  std::sort(sorted.begin(), sorted.end());
+  CHECK(std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end());  // all distinct
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    CHECK(P.add_vector_block(&v[i]) == ids[k]);  // the same id again
+    CHECK(P.find_block(v[i].data()) == ids[k]);
+    CHECK(P.block_data(ids[k]) == v[i].data());
+    ++k;
+    if (i < R.size()) {
+      CHECK(P.find_block(R[i].data()) == ids[k]);
+      CHECK(P.block_kind(ids[k]) == BlockKind::Rotation);
+      ++k;
+    }
+  }
+  CHECK(P.num_blocks() == 3000);
+  Eigen::Vector3d other;
+  CHECK(P.find_block(other.data()) == -1);
+  CHECK(Problem().find_block(other.data()) == -1);
+  // Residual block lists come back in the order given.
+  const std::vector<BlockId> blocks{ids[5], ids[2], ids[9]};
+  const ResidualId r = P.add_residual(3, blocks, [](double* res, double*) {
+    res[0] = res[1] = res[2] = 0.0;
+    return true;
+  });
+  const BlockSpan got = P.residual_blocks(r);
+  REQUIRE(got.size() == 3);
+  CHECK(std::vector<BlockId>(got.begin(), got.end()) == blocks);
 }
