@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Adds a trail_bench_profile run to an existing bench-suite output, exactly as bench-suite
 does when DIR/profile/ exists at the end of its runs: profile.md replaces the "Not in this
-run" placeholder of suite.md, profile.json becomes suite.json's "profile" entry.
+run" placeholder (or an earlier profile) in suite.md, profile.json becomes suite.json's
+"profile" entry.
 
   build/bench/profile/trail_bench_profile --out DIR/profile   # after (not during) the suite
   scripts/suite-add-profile.py DIR
@@ -28,10 +29,11 @@ def main() -> int:
     placeholder = re.compile(r"\n### Profile\n\nNot in this run:.*?\n(?=\n### |\Z)", re.S)
     if placeholder.search(md):
         md = placeholder.sub(lambda _: "\n" + profile.rstrip("\n") + "\n", md, count=1)
-    elif "### Profile" in md:
-        print("suite-add-profile: suite.md already holds a profile section; left as is",
-              file=sys.stderr)
-        return 1
+    elif "\n### Profile" in md:
+        # A later profile run replaces the earlier one (its section runs to the next "### ").
+        section = re.compile(r"\n### Profile.*?(?=\n### |\Z)", re.S)
+        md = section.sub(lambda _: "\n" + profile.rstrip("\n") + "\n", md, count=1)
+        print("suite-add-profile: replaced the profile section of suite.md", file=sys.stderr)
     else:
         md = md.rstrip("\n") + "\n\n" + profile
     suite = json.loads(js_path.read_text())
