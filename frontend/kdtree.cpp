@@ -5,9 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstring>
-#include <limits>
 
+#include "frontend/rank_select.hpp"
 #include "frontend/voxel_key.hpp"
 
 namespace trail::frontend {
@@ -226,27 +225,18 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   auto select = [&] {
     const std::size_t m = std::min(n, k);
     if (n <= 64) {
-      for (std::size_t i = 0; i < n; ++i) {
-        const float di = cd[i];
-        const std::int32_t ii = ci[i];
-        std::int32_t r = 0;
-        for (std::size_t j = 0; j < n; ++j) r += (cd[j] < di) | ((cd[j] == di) & (ci[j] < ii));
-        const std::size_t slot = std::min(static_cast<std::size_t>(r), k);  // slot k: rejected
-        rd[slot] = di;
-        ri[slot] = ii;
-      }
+      detail::rankSelect(cd.data(), ci.data(), n, k, rd.data(), ri.data(),
+                         [&](std::size_t j, std::size_t i) { return ci[j] < ci[i]; });
     } else {
       std::array<std::pair<float, std::int32_t>, kBuf + 1> pairs;
       for (std::size_t i = 0; i < n; ++i) pairs[i] = {cd[i], ci[i]};
       std::partial_sort(pairs.begin(), pairs.begin() + static_cast<std::ptrdiff_t>(m),
                         pairs.begin() + static_cast<std::ptrdiff_t>(n));
       for (std::size_t i = 0; i < m; ++i) {
-        rd[i] = pairs[i].first;
-        ri[i] = pairs[i].second;
+        cd[i] = pairs[i].first;
+        ci[i] = pairs[i].second;
       }
     }
-    std::copy(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(m), cd.begin());
-    std::copy(ri.begin(), ri.begin() + static_cast<std::ptrdiff_t>(m), ci.begin());
     n = m;
     if (n == k) thr = cd[k - 1];
   };

@@ -9,6 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "frontend/rank_select.hpp"
 #include "frontend/voxel_key.hpp"
 
 namespace trail::frontend {
@@ -41,18 +42,8 @@ struct TopK {
     n += dist2 <= thr ? 1 : 0;
   }
   void select() {
-    const std::size_t m = std::min(n, k);
-    for (std::size_t i = 0; i < n; ++i) {
-      const float di = d2[i];
-      std::size_t r = 0;
-      for (std::size_t j = 0; j < n; ++j) r += (d2[j] < di) | ((d2[j] == di) & (j < i));
-      const std::size_t slot = std::min(r, k);  // slot k collects the rejected
-      rd[slot] = di;
-      rp[slot] = p[i];
-    }
-    std::copy(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(m), d2.begin());
-    std::copy(rp.begin(), rp.begin() + static_cast<std::ptrdiff_t>(m), p.begin());
-    n = m;
+    n = detail::rankSelect(d2.data(), p.data(), n, k, rd.data(), rp.data(),
+                           [](std::size_t j, std::size_t i) { return j < i; });
     if (n == k) thr = d2[k - 1];
   }
 };

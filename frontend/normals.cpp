@@ -18,10 +18,9 @@ bool NormalOptions::isValid(std::string* why) const {
     return false;
   };
   if (!(sample_voxel_m > 0.0)) return fail("sample_voxel_m must be > 0");
-  if (!(max_neighbor_dist_m > 0.0) || max_neighbor_dist_m / sample_voxel_m > 4.5)
-    return fail("sample_voxel_m must be >= max_neighbor_dist_m / 4");
   if (k < 3) return fail("k must be >= 3");
   if (!(max_neighbor_dist_m > 0.0)) return fail("max_neighbor_dist_m must be > 0");
+  if (max_neighbor_dist_m / sample_voxel_m > 4.5) return fail("sample_voxel_m must be >= max_neighbor_dist_m / 4");
   if (!(max_curvature > 0.0 && max_curvature <= 1.0 / 3.0)) return fail("max_curvature in (0, 1/3]");
   if (!(max_plane_dist_m > 0.0)) return fail("max_plane_dist_m must be > 0");
   if (!(min_in_plane_ratio >= 0.0 && min_in_plane_ratio <= 1.0)) return fail("min_in_plane_ratio in [0, 1]");

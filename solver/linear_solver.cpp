@@ -81,7 +81,7 @@ class DenseLdlt final : public LinearSolver {
   bool factorize(const BlockSparseSymmetric& H, std::string* message) override {
     // One dense matrix and factorisation per recent dimension: no reallocation when a
     // window's size alternates (per_dimension.hpp).
-    cur_ = &per_dim_.get(H.dim(), [](int, Factor*) {});
+    cur_ = &per_dim_.get(H.dim());
     Eigen::MatrixXd& A_ = cur_->A;
     Eigen::LDLT<Eigen::MatrixXd>& ldlt_ = cur_->ldlt;
     H.to_dense(&A_);

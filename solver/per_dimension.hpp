@@ -17,24 +17,19 @@ class PerDimension {
  public:
   static constexpr std::size_t kMaxEntries = 8;  ///< recent dimensions kept (oldest evicted)
 
-  /// The buffers for `dim`; `init(dim, &buffers)` sizes a new set (once per dimension).
-  template <class Init>
-  Buffers& get(int dim, Init&& init) {
+  /// The buffers for `dim` (default-constructed the first time: their first use sizes them).
+  Buffers& get(int dim) {
     for (auto& e : entries_)
       if (e.first == dim) return *e.second;
     if (entries_.size() < kMaxEntries) {
       entries_.emplace_back(dim, std::make_unique<Buffers>());
-      init(dim, entries_.back().second.get());
       return *entries_.back().second;
     }
     auto& e = entries_[next_evict_];
     next_evict_ = (next_evict_ + 1) % kMaxEntries;
-    e.first = dim;
-    e.second = std::make_unique<Buffers>();
-    init(dim, e.second.get());
+    e = {dim, std::make_unique<Buffers>()};
     return *e.second;
   }
-  std::size_t size() const { return entries_.size(); }
 
  private:
   std::vector<std::pair<int, std::unique_ptr<Buffers>>> entries_;

@@ -516,12 +516,7 @@ SolverResult Solver::solve(Problem& problem) {
 
   BlockSparseSymmetric& H = I.H;
   BlockSparseSymmetric& Hd = I.Hd;
-  Impl::StepVectors& V = I.step_vectors.get(3 * nf, [](int dim, Impl::StepVectors* v) {
-    v->g.resize(dim);
-    v->dx.resize(dim);
-    v->neg_g.resize(dim);
-    v->D.resize(dim);
-  });
+  Impl::StepVectors& V = I.step_vectors.get(3 * nf);
   Eigen::VectorXd &g = V.g, &dx = V.dx, &neg_g = V.neg_g, &D = V.D;
   std::vector<double>& backup = I.backup;
   double mu = o.initial_damping, nu = 2.0;

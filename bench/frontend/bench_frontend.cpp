@@ -98,8 +98,9 @@ void BM_ScanNormals(benchmark::State& state) {
   std::vector<std::vector<Eigen::Vector3f>> scans;
   for (unsigned s = 0; s < (cycle ? 32u : 1u); ++s) {
     const auto pre = preprocess(rawScan(1000 + s), PreprocessOptions{});
+    const std::size_t m = capCount(pre.size(), 2500);
     std::vector<Eigen::Vector3f> f;
-    for (std::size_t i = 0; i < capCount(pre.size(), 2500); ++i) f.push_back(pre[capIndex(i, pre.size(), capCount(pre.size(), 2500))].p_L);
+    for (std::size_t i = 0; i < m; ++i) f.push_back(pre[capIndex(i, pre.size(), m)].p_L);
     scans.push_back(std::move(f));
   }
   NormalOptions no;
