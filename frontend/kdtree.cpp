@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 #include "frontend/rank_select.hpp"
 #include "frontend/voxel_key.hpp"
@@ -116,7 +117,9 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   I.table_used.clear();
   // Cells and their bounding box.
   I.coord.resize(n);
-  std::array<std::int64_t, 3> hi{};
+  std::array<std::int64_t, 3> hi;
+  I.lo.fill(std::numeric_limits<std::int64_t>::max());
+  hi.fill(std::numeric_limits<std::int64_t>::min());
   I.sub_of.resize(r > 0 ? n : 0);
   const double sub_inv = I.inv * r;
   for (std::size_t i = 0; i < n; ++i) {
@@ -125,8 +128,8 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
       const double x = double(points[i][a]);
       const std::int64_t c = detail::floorToInt(x * I.inv);
       I.coord[i][static_cast<std::size_t>(a)] = c;
-      if (i == 0 || c < I.lo[static_cast<std::size_t>(a)]) I.lo[static_cast<std::size_t>(a)] = c;
-      if (i == 0 || c > hi[static_cast<std::size_t>(a)]) hi[static_cast<std::size_t>(a)] = c;
+      I.lo[static_cast<std::size_t>(a)] = std::min(I.lo[static_cast<std::size_t>(a)], c);
+      hi[static_cast<std::size_t>(a)] = std::max(hi[static_cast<std::size_t>(a)], c);
       if (r > 0) {
         // The sub-cell from the offset inside the point's own cell, clamped against rounding.
         const std::int64_t u = std::clamp<std::int64_t>(detail::floorToInt(x * sub_inv) - r * c, 0, r - 1);
@@ -137,7 +140,10 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   }
   std::int64_t cells = n > 0 ? 1 : 0;
   for (std::size_t a = 0; a < 3 && n > 0; ++a) {
-    I.dim[a] = hi[a] - I.lo[a] + 1;
+    // One empty cell of padding on each side: the 27 cells around any point's cell are in
+    // the table, so a query from inside the box looks them up without bounds checks.
+    --I.lo[a];
+    I.dim[a] = hi[a] - I.lo[a] + 2;
     cells = I.dim[a] > Impl::kMaxDenseCells ? Impl::kMaxDenseCells + 1 : std::min(cells * I.dim[a], Impl::kMaxDenseCells + 1);
   }
   I.dense = n > 0 && cells <= Impl::kMaxDenseCells;
@@ -153,7 +159,9 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t c;
     if (I.dense) {
-      const auto s = static_cast<std::uint32_t>(I.slot(I.coord[i]));
+      // Inside the box by construction: the slot without bounds checks.
+      const auto& q = I.coord[i];
+      const auto s = static_cast<std::uint32_t>(((q[0] - I.lo[0]) * I.dim[1] + (q[1] - I.lo[1])) * I.dim[2] + (q[2] - I.lo[2]));
       c = I.table[s];
       if (c == Impl::kNone) {
         c = static_cast<std::uint32_t>(I.start.size());
@@ -188,9 +196,10 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
     acc += cnt;
   }
   I.start.push_back(acc);
+  I.start.push_back(acc);  // cell start.size() - 2: the empty cell
   I.pts.resize(n);
   I.original.resize(n);
-  I.next.assign(I.start.begin(), I.start.end() - 1);  // next free slot per cell
+  I.next.assign(I.start.begin(), I.start.end() - 2);  // next free slot per cell
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t slot = I.next[I.cell_of[i]]++;
     I.pts[slot] = points[i];
@@ -225,8 +234,7 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   auto select = [&] {
     const std::size_t m = std::min(n, k);
     if (n <= 64) {
-      detail::rankSelect(cd.data(), ci.data(), n, k, rd.data(), ri.data(),
-                         [&](std::size_t j, std::size_t i) { return ci[j] < ci[i]; });
+      detail::rankSelectById(cd.data(), ci.data(), n, k, rd.data(), ri.data());
     } else {
       std::array<std::pair<float, std::int32_t>, kBuf + 1> pairs;
       for (std::size_t i = 0; i < n; ++i) pairs[i] = {cd[i], ci[i]};
@@ -264,21 +272,59 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
     near[a] = frac < 0.5 ? -1 : 1;
     bound = std::min(bound, std::max(frac, 1.0 - frac) * I.cell);
   }
-  auto cellAt = [&](int dx, int dy, int dz) { return I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz}); };
+  // Dense table and the query's cell inside the unpadded box: neighbour slots are offsets
+  // from its slot, and an empty slot reads as the empty cell (no branch on occupancy).
+  const std::uint32_t empty = static_cast<std::uint32_t>(I.start.size() - 2);
+  std::int64_t s0 = -1;
+  if (I.dense) {
+    s0 = 0;
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t u = cell0[a] - I.lo[a];
+      if (u < 1 || u > I.dim[a] - 2) {
+        s0 = -1;
+        break;
+      }
+      s0 = s0 * I.dim[a] + u;
+    }
+  }
+  const std::int64_t sy = I.dim[2], sx = I.dim[1] * I.dim[2];
+  auto cellAt = [&](int dx, int dy, int dz) -> std::uint32_t {
+    if (s0 >= 0) {
+      const std::uint32_t c = I.table[static_cast<std::size_t>(s0 + dx * sx + dy * sy + dz)];
+      return c == Impl::kNone ? empty : c;
+    }
+    const std::uint32_t c = I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz});
+    return c == Impl::kNone ? empty : c;
+  };
   auto inBlock = [&](int d, int a) { return d == 0 || d == near[a]; };
   for (int dx : {0, near[0]})
     for (int dy : {0, near[1]})
       for (int dz : {0, near[2]})
-        if (const std::uint32_t c = cellAt(dx, dy, dz); c != Impl::kNone) scan(c);
-  select();
-  // Float distances carry rounding: demand a margin before calling stage 1 final.
+        scan(cellAt(dx, dy, dz));
+  // Stage 1 is final when k candidates lie within bound: counted, so a query that goes on
+  // to stage 2 ranks its candidates once. Float distances carry rounding: demand a margin.
   const float final_d2 = static_cast<float>(bound * bound * (1.0 - 1e-5));
-  if (!(n == k && cd[n - 1] < final_d2)) {
+  std::size_t inside = 0;
+  for (std::size_t q = 0; q < n; ++q) inside += cd[q] < final_d2 ? 1 : 0;
+  if (inside >= k) {
+    select();
+  } else {
+    // A cell whose box lies beyond the current threshold holds no point the search keeps
+    // (the threshold only falls): skip it without a lookup. Box distances per axis and
+    // offset -1, 0, +1, with a margin for the float distances' rounding.
+    std::array<std::array<double, 3>, 3> box;
+    for (int a = 0; a < 3; ++a) {
+      const double frac = double(query[a]) * I.inv - static_cast<double>(cell0[a]);
+      box[a] = {frac * frac, 0.0, (1.0 - frac) * (1.0 - frac)};
+    }
+    const double cell2 = I.cell * I.cell * (1.0 - 1e-4);
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
           if (inBlock(dx, 0) && inBlock(dy, 1) && inBlock(dz, 2)) continue;  // done in stage 1
-          if (const std::uint32_t c = cellAt(dx, dy, dz); c != Impl::kNone) scan(c);
+          const double b2 = (box[0][dx + 1] + box[1][dy + 1] + box[2][dz + 1]) * cell2;
+          if (b2 > double(thr)) continue;
+          scan(cellAt(dx, dy, dz));
         }
     select();
   }

@@ -42,8 +42,7 @@ struct TopK {
     n += dist2 <= thr ? 1 : 0;
   }
   void select() {
-    n = detail::rankSelect(d2.data(), p.data(), n, k, rd.data(), rp.data(),
-                           [](std::size_t j, std::size_t i) { return j < i; });
+    n = detail::rankSelectByArrival(d2.data(), p.data(), n, k, rd.data(), rp.data());
     if (n == k) thr = d2[k - 1];
   }
 };

@@ -54,14 +54,20 @@ TEST_CASE("GridKnn3f: exact kNN within its radius, the kd-tree's answer, after r
   // Rounds: dense, denser, sparse; a cluster packed so tight that hundreds of candidates
   // fall in each query's cells (the candidate buffer is cut while scanning); and two
   // clusters 400 m apart along every axis (a cell box too wide for the dense table: the
-  // hash index serves).
-  for (int round = 0; round < 5; ++round) {
+  // hash index serves); and a lattice of duplicated points (equal distances everywhere: the
+  // lower index wins) queried also from just outside its box.
+  for (int round = 0; round < 6; ++round) {
     const float half = round == 0 ? 3.0f : round == 1 ? 2.0f : round == 2 ? 6.0f : round == 3 ? 0.5f : 3.0f;
     std::uniform_real_distribution<float> U(-half, half);
     std::vector<Eigen::Vector3f> pts(round == 2 ? 500 : round == 3 ? 3000 : 2500);
     for (auto& p : pts) p = Eigen::Vector3f(U(rng), U(rng), U(rng));
     if (round == 4)
       for (std::size_t i = 0; i < pts.size(); i += 2) pts[i] += Eigen::Vector3f(400.0f, 400.0f, 400.0f);
+    if (round == 5)
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const std::size_t j = i % 1000;  // each lattice point two or three times
+        pts[i] = 0.25f * Eigen::Vector3f(float(j % 10), float(j / 10 % 10), float(j / 100)) - Eigen::Vector3f::Constant(1.2f);
+      }
     const double r = 0.8;
     grid.rebuild(pts, r);
     REQUIRE(grid.points() == pts);
@@ -72,6 +78,7 @@ TEST_CASE("GridKnn3f: exact kNN within its radius, the kd-tree's answer, after r
     for (int t = 0; t < 300; ++t) {
       Eigen::Vector3f q = t % 2 ? pts[std::size_t(t) % pts.size()] : Eigen::Vector3f(U(rng), U(rng), U(rng));
       if (round == 4 && t % 4 == 2) q += Eigen::Vector3f(400.0f, 400.0f, 400.0f);
+      if (round == 5 && t % 4 == 2) q = Eigen::Vector3f(U(rng), U(rng), U(rng)).normalized() * 2.2f;  // outside the box
       const std::size_t n = grid.knn(q, 10, &gi, &gd);
       // Brute force: every point within r, nearest first (index breaks ties).
       std::vector<std::pair<float, std::size_t>> brute;
