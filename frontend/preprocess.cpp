@@ -131,15 +131,16 @@ struct VoxelSelector::Impl {
       total += bits[a];
     }
     if (total > 31) return false;
-    pairs.clear();
-    pairs.reserve(valid);
+    pairs.resize(valid + 1);
+    std::size_t np = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      if (fields[3 * i] == ~0u) continue;
       const std::uint64_t key = std::uint64_t{fields[3 * i] - lo[0]} |
                                 (std::uint64_t{fields[3 * i + 1] - lo[1]} << bits[0]) |
                                 (std::uint64_t{fields[3 * i + 2] - lo[2]} << (bits[0] + bits[1]));
-      pairs.push_back(key << 32 | i);
+      pairs[np] = key << 32 | i;  // kept unless skipped (no branch)
+      np += fields[3 * i] == ~0u ? 0 : 1;
     }
+    pairs.resize(np);
     // LSD radix sort on the key bits (stable: indices stay ascending inside a voxel).
     const int passes = total <= 12 ? 1 : total <= 24 ? 2 : 3;
     const int digit = (total + passes - 1) / passes;
@@ -155,11 +156,10 @@ struct VoxelSelector::Impl {
     }
     // One run per voxel: centroid (sum in index order), then the first nearest point.
     chosen.assign(n, 0);
-    std::size_t voxels = 0;
-    for (std::size_t r0 = 0; r0 < pairs.size();) {
+    for (std::size_t r0 = 0; r0 < np;) {
       const std::uint64_t key = pairs[r0] >> 32;
       std::size_t r1 = r0 + 1;
-      while (r1 < pairs.size() && (pairs[r1] >> 32) == key) ++r1;
+      while (r1 < np && (pairs[r1] >> 32) == key) ++r1;
       Eigen::Vector3d c = Eigen::Vector3d::Zero();
       for (std::size_t r = r0; r < r1; ++r) c += position(points[pairs[r] & 0xffffffffu]).template cast<double>();
       c /= double(r1 - r0);
@@ -174,10 +174,9 @@ struct VoxelSelector::Impl {
         }
       }
       chosen[best] = 1;
-      ++voxels;
       r0 = r1;
     }
-    collectChosen(voxels);
+    collectChosen();
     return true;
   }
 
@@ -224,15 +223,19 @@ struct VoxelSelector::Impl {
     }
     chosen.assign(points.size(), 0);
     for (const Acc& a : acc) chosen[a.best] = 1;
-    collectChosen(acc.size());
+    collectChosen();
     return out;
   }
 
   /// out = the indices marked in `chosen`, ascending (a scan, no sort).
-  void collectChosen(std::size_t count) {
-    out.reserve(count);
-    for (std::size_t i = 0; i < chosen.size(); ++i)
-      if (chosen[i]) out.push_back(i);
+  void collectChosen() {
+    out.resize(chosen.size() + 1);
+    std::size_t m = 0;
+    for (std::size_t i = 0; i < chosen.size(); ++i) {
+      out[m] = i;  // kept when chosen (no branch)
+      m += chosen[i] ? 1 : 0;
+    }
+    out.resize(m);
   }
 };
 

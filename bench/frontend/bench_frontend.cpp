@@ -61,6 +61,28 @@ std::vector<Eigen::Vector3d> nearSurfaceQueries(const std::vector<Eigen::Vector3
   return q;
 }
 
+// Voxel selection as the estimator runs it per scan: /0 the preprocessing grid (0.2 m) on a
+// cropped 20k-point scan, /1 the residual grid (0.4 m) on the preprocessed points. Cycles 8
+// scans (a repeated one lets the branch predictor learn it).
+void BM_VoxelSelect(benchmark::State& state) {
+  const bool residual = state.range(0) != 0;
+  std::vector<std::vector<trail::sensors::LidarPoint>> scans;
+  for (unsigned s = 0; s < 8; ++s) {
+    auto raw = rawScan(2000 + s);
+    scans.push_back(residual ? preprocess(raw, PreprocessOptions{}) : cropRange(raw, 0.5, 100.0));
+  }
+  VoxelSelector sel;
+  std::size_t i = 0, kept = 0, calls = 0;
+  for (auto _ : state) {
+    kept += sel.select(scans[i], residual ? 0.4 : 0.2).size();
+    ++calls;
+    i = (i + 1) % scans.size();
+  }
+  state.counters["points"] = double(scans[0].size());
+  state.counters["kept"] = double(kept) / double(std::max<std::size_t>(calls, 1));
+}
+BENCHMARK(BM_VoxelSelect)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
 void BM_PreprocessNormalsDiagnosis(benchmark::State& state) {
   const auto raw = rawScan();
   PreprocessOptions po;
