@@ -32,22 +32,25 @@ struct TimeSpan {
 void cropInto(const std::vector<sensors::LidarPoint>& points, double min_range_m, double max_range_m,
               const TimeSpan* span, std::vector<sensors::LidarPoint>* out, PreprocessStats* stats) {
   *stats = {};
-  out->clear();
-  out->reserve(points.size());
+  out->resize(points.size() + 1);
   const double lo2 = min_range_m * min_range_m, hi2 = max_range_m * max_range_m;
+  const double t_min = span ? span->t_min : -std::numeric_limits<double>::infinity();
+  const double t_max = span ? span->t_max : std::numeric_limits<double>::infinity();
+  // Every point is written and kept by its flags (no branch per point: most are kept, the
+  // rest fall anywhere in the scan).
+  std::size_t m = 0;
   for (const auto& pt : points) {
-    if (span && !(pt.t >= span->t_min && pt.t < span->t_max)) {
-      ++stats->outside_time;
-    } else if (!pt.p_L.allFinite()) {
-      ++stats->non_finite;
-    } else {
-      const double r2 = pt.p_L.cast<double>().squaredNorm();
-      if (r2 >= lo2 && r2 <= hi2)
-        out->push_back(pt);
-      else
-        ++stats->outside_range;
-    }
+    const bool in_time = (pt.t >= t_min && pt.t < t_max) || !span;
+    const bool finite = pt.p_L.allFinite();
+    const double r2 = pt.p_L.cast<double>().squaredNorm();
+    const bool in_range = r2 >= lo2 && r2 <= hi2;
+    (*out)[m] = pt;
+    m += in_time && finite && in_range ? 1 : 0;
+    stats->outside_time += in_time ? 0 : 1;
+    stats->non_finite += in_time && !finite ? 1 : 0;
+    stats->outside_range += in_time && finite && !in_range ? 1 : 0;
   }
+  out->resize(m);
 }
 
 inline const Eigen::Vector3f& position(const Eigen::Vector3f& p) { return p; }
