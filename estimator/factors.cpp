@@ -55,11 +55,17 @@ class SplineFactor final : public solver::ResidualBlock {
   Eval eval_;
 };
 
+/// T from args, in the arena when given.
+template <class T, class... Args>
+solver::ResidualPtr make_in(solver::ResidualArena* arena, Args&&... args) {
+  if (arena) return arena->make<T>(std::forward<Args>(args)...);
+  return solver::ResidualPtr(new T(std::forward<Args>(args)...));
+}
+
 template <int M, class Eval>
-std::unique_ptr<solver::ResidualBlock> make_spline_factor(const SplitSpline& traj, double t,
-                                                          bool with_pos, bool with_bias,
-                                                          Eval eval) {
-  return std::make_unique<SplineFactor<M, Eval>>(traj, t, with_pos, with_bias, std::move(eval));
+solver::ResidualPtr make_spline_factor(solver::ResidualArena* arena, const SplitSpline& traj,
+                                       double t, bool with_pos, bool with_bias, Eval eval) {
+  return make_in<SplineFactor<M, Eval>>(arena, traj, t, with_pos, with_bias, std::move(eval));
 }
 
 class BiasWalkFactor final : public solver::ResidualBlock {
@@ -167,24 +173,24 @@ std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, SplitSpline
   return ids;
 }
 
-std::unique_ptr<solver::ResidualBlock> make_gyro_factor(const SplitSpline& traj, double t,
-                                                        const Vector3d& gyro, const Vector3d* b_g) {
-  return make_spline_factor<3>(traj, t, false, true,
+solver::ResidualPtr make_gyro_factor(const SplitSpline& traj, double t, const Vector3d& gyro,
+                                     const Vector3d* b_g, solver::ResidualArena* arena) {
+  return make_spline_factor<3>(arena, traj, t, false, true,
                                [gyro, b_g](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
                                  return spline::gyro_residual(tr, tt, *b_g, gyro, J);
                                });
 }
-std::unique_ptr<solver::ResidualBlock> make_accel_factor(const SplitSpline& traj, double t,
-                                                         const Vector3d& acc, const Vector3d& g_W,
-                                                         const Vector3d* b_a) {
+solver::ResidualPtr make_accel_factor(const SplitSpline& traj, double t, const Vector3d& acc,
+                                      const Vector3d& g_W, const Vector3d* b_a,
+                                      solver::ResidualArena* arena) {
   return make_spline_factor<3>(
-      traj, t, true, true, [acc, g_W, b_a](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
+      arena, traj, t, true, true, [acc, g_W, b_a](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
         return spline::accel_residual(tr, tt, *b_a, acc, g_W, J);
       });
 }
-std::unique_ptr<solver::ResidualBlock> make_accel_smoothness_factor(const SplitSpline& traj,
-                                                                    double t) {
-  return make_spline_factor<3>(traj, t, true, false,
+solver::ResidualPtr make_accel_smoothness_factor(const SplitSpline& traj, double t,
+                                                 solver::ResidualArena* arena) {
+  return make_spline_factor<3>(arena, traj, t, true, false,
                                [](const SplitSpline& tr, double tt, ResidualJacobian<3>* J) {
                                  spline::RdJacobian Ja;
                                  const Vector3d a = tr.pos.acceleration(tt, J ? &Ja : nullptr);
@@ -199,42 +205,40 @@ std::unique_ptr<solver::ResidualBlock> make_accel_smoothness_factor(const SplitS
                                  return a;
                                });
 }
-std::unique_ptr<solver::ResidualBlock> make_doppler_factor(const SplitSpline& traj, double t,
-                                                           const spline::Extrinsic& T_I_R,
-                                                           const Vector3d& l_R, double doppler) {
+solver::ResidualPtr make_doppler_factor(const SplitSpline& traj, double t,
+                                        const spline::Extrinsic& T_I_R, const Vector3d& l_R,
+                                        double doppler, solver::ResidualArena* arena) {
   return make_spline_factor<1>(
-      traj, t, true, false,
+      arena, traj, t, true, false,
       [T_I_R, l_R, doppler](const SplitSpline& tr, double tt, ResidualJacobian<1>* J) {
         return spline::doppler_residual(tr, tt, T_I_R, l_R, doppler, J);
       });
 }
-std::unique_ptr<solver::ResidualBlock> make_point_plane_factor(const SplitSpline& traj, double t,
-                                                               const spline::Extrinsic& T_I_L,
-                                                               const Vector3d& p_L,
-                                                               const Vector3d& n_W,
-                                                               const Vector3d& q_W) {
+solver::ResidualPtr make_point_plane_factor(const SplitSpline& traj, double t,
+                                            const spline::Extrinsic& T_I_L, const Vector3d& p_L,
+                                            const Vector3d& n_W, const Vector3d& q_W,
+                                            solver::ResidualArena* arena) {
   return make_spline_factor<1>(
-      traj, t, true, false,
+      arena, traj, t, true, false,
       [T_I_L, p_L, n_W, q_W](const SplitSpline& tr, double tt, ResidualJacobian<1>* J) {
         return spline::point_to_plane_residual(tr, tt, T_I_L, p_L, n_W, q_W, J);
       });
 }
-std::unique_ptr<solver::ResidualBlock> make_bias_walk_factor(const Vector3d* b_k,
-                                                             const Vector3d* b_km1) {
-  return std::make_unique<BiasWalkFactor>(b_k, b_km1);
+solver::ResidualPtr make_bias_walk_factor(const Vector3d* b_k, const Vector3d* b_km1,
+                                          solver::ResidualArena* arena) {
+  return make_in<BiasWalkFactor>(arena, b_k, b_km1);
 }
-std::unique_ptr<solver::ResidualBlock> make_bias_prior_factor(const Vector3d* b,
-                                                              const Vector3d& b0) {
-  return std::make_unique<BiasPriorFactor>(b, b0);
+solver::ResidualPtr make_bias_prior_factor(const Vector3d* b, const Vector3d& b0,
+                                           solver::ResidualArena* arena) {
+  return make_in<BiasPriorFactor>(arena, b, b0);
 }
-std::unique_ptr<solver::ResidualBlock> make_rotation_prior_factor(const Matrix3d* R,
-                                                                  const Matrix3d& R0) {
-  return std::make_unique<RotationPriorFactor>(R, R0);
+solver::ResidualPtr make_rotation_prior_factor(const Matrix3d* R, const Matrix3d& R0,
+                                               solver::ResidualArena* arena) {
+  return make_in<RotationPriorFactor>(arena, R, R0);
 }
-std::unique_ptr<solver::ResidualBlock> make_anchor_factor(const SplitSpline& traj, double t0,
-                                                          const Vector3d& p0,
-                                                          const Matrix3d& R_ref) {
-  return std::make_unique<AnchorFactor>(traj, t0, p0, R_ref);
+solver::ResidualPtr make_anchor_factor(const SplitSpline& traj, double t0, const Vector3d& p0,
+                                       const Matrix3d& R_ref, solver::ResidualArena* arena) {
+  return make_in<AnchorFactor>(arena, traj, t0, p0, R_ref);
 }
 
 }  // namespace trail::estimator

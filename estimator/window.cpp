@@ -317,20 +317,20 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     const int s = traj->rot.segment(m->t).s;
     auto rot = spline_blocks(P, *traj, s, false);
     rot.push_back(id_bg);
-    P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg), rot,
+    P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg, &P.arena()), rot,
                    solver::ResidualWeight(weights.gyro));
     auto all = spline_blocks(P, *traj, s, true);
     all.push_back(id_ba);
-    P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba), all,
+    P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba, &P.arena()), all,
                    solver::ResidualWeight(weights.accel));
   }
   for (const GapSample& gs : w.gaps) {
     const int s = traj->rot.segment(gs.t).s;
     auto rot = spline_blocks(P, *traj, s, false);
     rot.push_back(id_bg);
-    P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg), rot,
+    P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg, &P.arena()), rot,
                    solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
-    P.add_residual(make_accel_smoothness_factor(*traj, gs.t), spline_blocks(P, *traj, s, true),
+    P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), spline_blocks(P, *traj, s, true),
                    solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
   }
   if (w.radar_on) {
@@ -342,7 +342,8 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
       for (std::size_t j = f0; j < f1; ++j) {
         const int s = traj->rot.segment(w.dop[j].t).s;
         const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
-        P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler),
+        P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler,
+                                           &P.arena()),
                        spline_blocks(P, *traj, s, true),
                        solver::ResidualWeight(w_d, sc,
                                               solver::Loss::cauchy(opt.doppler_cauchy_scale)));
@@ -355,7 +356,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         // negative weight, so no new Jacobian is needed.
         for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
                                                       opt.doppler_los_sigma_az_rad))
-          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0),
+          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()),
                          spline_blocks(P, *traj, s, true), solver::ResidualWeight(w_d, -sc));
       }
     }
@@ -373,10 +374,10 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
       const solver::BlockId id_r = P.find_block(traj->rot.cp(i).data());
       const solver::BlockId id_p = P.find_block(traj->pos.cp(i).data());
       if (id_r >= 0)
-        P.add_residual(make_rotation_prior_factor(&traj->rot.cp(i), new_cp_R[k]), {id_r},
+        P.add_residual(make_rotation_prior_factor(&traj->rot.cp(i), new_cp_R[k], &P.arena()), {id_r},
                        solver::ResidualWeight(w_r));
       if (id_p >= 0)
-        P.add_residual(make_bias_prior_factor(&traj->pos.cp(i), new_cp_p[k]), {id_p},
+        P.add_residual(make_bias_prior_factor(&traj->pos.cp(i), new_cp_p[k], &P.arena()), {id_p},
                        solver::ResidualWeight(w_p));
     }
   }
@@ -386,22 +387,22 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     const double w_anchor = 1.0 / (opt.anchor_sigma * opt.anchor_sigma);
     const Vector3d p0 = w.first ? Vector3d::Zero() : traj->pos.position(w.t_a);
     const Matrix3d R_ref = w.first ? anchor_R0_ : traj->rot.rotation(w.t_a);
-    P.add_residual(make_anchor_factor(*traj, w.t_a, p0, R_ref), spline_blocks(P, *traj, s0, true),
+    P.add_residual(make_anchor_factor(*traj, w.t_a, p0, R_ref, &P.arena()), spline_blocks(P, *traj, s0, true),
                    solver::ResidualWeight(w.first ? w_anchor : 1e6));
     const Vector3d bg0 = w.first ? bias_init_g_ : bg;
     const Vector3d ba0 = w.first ? Vector3d::Zero() : ba;
-    P.add_residual(make_bias_prior_factor(&bg, bg0), {id_bg},
+    P.add_residual(make_bias_prior_factor(&bg, bg0, &P.arena()), {id_bg},
                    solver::ResidualWeight(1.0 / std::pow(opt.gyro_bias_prior_sigma, 2)));
-    P.add_residual(make_bias_prior_factor(&ba, ba0), {id_ba},
+    P.add_residual(make_bias_prior_factor(&ba, ba0, &P.arena()), {id_ba},
                    solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
   }
   if (!w.first && !prior.empty()) {
     prior.add_to(P);
     const solver::BlockId id_bgp = P.add_vector_block(&bg_prev);
     const solver::BlockId id_bap = P.add_vector_block(&ba_prev);
-    P.add_residual(make_bias_walk_factor(&bg, &bg_prev), {id_bg, id_bgp},
+    P.add_residual(make_bias_walk_factor(&bg, &bg_prev, &P.arena()), {id_bg, id_bgp},
                    solver::ResidualWeight(1.0 / (weights.gyro_bias_rw_density2 * T_k)));
-    P.add_residual(make_bias_walk_factor(&ba, &ba_prev), {id_ba, id_bap},
+    P.add_residual(make_bias_walk_factor(&ba, &ba_prev, &P.arena()), {id_ba, id_bap},
                    solver::ResidualWeight(1.0 / (weights.accel_bias_rw_density2 * T_k)));
   }
 }
@@ -453,7 +454,8 @@ void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<
       seg_blocks = spline_blocks(P, *traj, s, true);
       seg_prev = s;
     }
-    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W, matches[i]->q_W),
+    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
+                                           matches[i]->q_W, &P.arena()),
                    seg_blocks,
                    solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
   }

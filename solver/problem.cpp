@@ -5,6 +5,8 @@
 
 #include <cassert>
 #include <cmath>
+#include <new>
+#include <stdexcept>
 
 #include "spline/so3.hpp"
 
@@ -84,9 +86,60 @@ BlockId Problem::find_block(const void* memory) const {
   return e.first ? e.second : -1;
 }
 
-ResidualId Problem::add_residual(std::unique_ptr<ResidualBlock> residual, const std::vector<BlockId>& blocks,
-                                 ResidualWeight w) {
+namespace {
+constexpr std::size_t kArenaAlign = 64;           // chunk alignment (any residual's alignof)
+constexpr std::size_t kArenaChunk = 64 * 1024;  // bytes per chunk (a large object gets its own)
+}  // namespace
+
+ResidualArena::~ResidualArena() { release(); }
+
+ResidualArena::ResidualArena(ResidualArena&& o) noexcept : chunks_(std::move(o.chunks_)), used_(o.used_) {
+  o.chunks_.clear();
+  o.used_ = 0;
+}
+
+ResidualArena& ResidualArena::operator=(ResidualArena&& o) noexcept {
+  if (this != &o) {
+    release();
+    chunks_ = std::move(o.chunks_);
+    used_ = o.used_;
+    o.chunks_.clear();
+    o.used_ = 0;
+  }
+  return *this;
+}
+
+void ResidualArena::release() {
+  for (const Chunk& c : chunks_) ::operator delete(c.data, std::align_val_t{kArenaAlign});
+  chunks_.clear();
+  used_ = 0;
+}
+
+void* ResidualArena::allocate(std::size_t size, std::size_t align) {
+  assert(align <= kArenaAlign && (align & (align - 1)) == 0);
+  std::size_t at = (used_ + align - 1) & ~(align - 1);
+  if (chunks_.empty() || at + size > chunks_.back().size) {
+    const std::size_t bytes = std::max(kArenaChunk, size);
+    chunks_.reserve(chunks_.size() + 1);  // the push below cannot throw and leak the chunk
+    auto* data = static_cast<unsigned char*>(::operator new(bytes, std::align_val_t{kArenaAlign}));
+    chunks_.push_back({data, bytes});
+    at = 0;
+  }
+  used_ = at + size;
+  return chunks_.back().data + at;
+}
+
+bool ResidualArena::owns(const void* p) const {
+  const auto* b = static_cast<const unsigned char*>(p);
+  for (const Chunk& c : chunks_)
+    if (b >= c.data && b < c.data + c.size) return true;
+  return false;
+}
+
+ResidualId Problem::add_residual(ResidualPtr residual, const std::vector<BlockId>& blocks, ResidualWeight w) {
   assert(residual && !blocks.empty());
+  if (residual.get_deleter().in_arena && !arena_.owns(residual.get()))
+    throw std::invalid_argument("Problem::add_residual: a residual from another problem's arena");
   for (BlockId b : blocks) {
     (void)b;
     assert(b >= 0 && b < static_cast<BlockId>(blocks_.size()));

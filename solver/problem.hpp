@@ -24,6 +24,8 @@
 #include <cstddef>
 #include <functional>
 #include <memory>
+#include <new>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -88,6 +90,57 @@ struct ResidualWeight {
 /// Assembly weight and cost of one residual with squared norm sq = r^T r (section 4).
 void apply_weight(const ResidualWeight& w, double sq, double* cost, double* assembly_weight);
 
+/// Deletes a residual: `delete` for one from the heap, the destructor alone for one placed in
+/// a ResidualArena (the arena frees the memory). A plain std::unique_ptr converts to it.
+struct ResidualDeleter {
+  bool in_arena = false;
+  ResidualDeleter() = default;
+  explicit ResidualDeleter(bool arena) : in_arena(arena) {}
+  template <class T, class = std::enable_if_t<std::is_base_of_v<ResidualBlock, T>>>
+  ResidualDeleter(const std::default_delete<T>&) {}  // NOLINT: implicit by design
+  void operator()(ResidualBlock* r) const {
+    if (in_arena)
+      r->~ResidualBlock();
+    else
+      delete r;
+  }
+};
+using ResidualPtr = std::unique_ptr<ResidualBlock, ResidualDeleter>;
+
+/// Memory for a problem's residual objects, in chunks of 64 KiB: one allocation per chunk
+/// instead of one per residual (a window adds a few thousand). Objects are destroyed by
+/// their ResidualPtr; the memory goes with the arena. Not thread-safe.
+class ResidualArena {
+ public:
+  ResidualArena() = default;
+  ~ResidualArena();
+  ResidualArena(const ResidualArena&) = delete;
+  ResidualArena& operator=(const ResidualArena&) = delete;
+  ResidualArena(ResidualArena&& o) noexcept;
+  ResidualArena& operator=(ResidualArena&& o) noexcept;
+
+  /// A T constructed from args in the arena.
+  template <class T, class... Args>
+  ResidualPtr make(Args&&... args) {
+    static_assert(std::is_base_of_v<ResidualBlock, T>, "T must be a ResidualBlock");
+    void* p = allocate(sizeof(T), alignof(T));
+    return ResidualPtr(new (p) T(std::forward<Args>(args)...), ResidualDeleter(true));
+  }
+  /// Whether p lies in this arena's memory.
+  bool owns(const void* p) const;
+  std::size_t chunks() const { return chunks_.size(); }
+
+ private:
+  struct Chunk {
+    unsigned char* data;
+    std::size_t size;
+  };
+  void* allocate(std::size_t size, std::size_t align);
+  void release();
+  std::vector<Chunk> chunks_;
+  std::size_t used_ = 0;  // bytes used in the last chunk
+};
+
 /// A residual's block ids: a view into the problem's flat list (valid while the problem
 /// lives and no residual is added).
 class BlockSpan {
@@ -128,8 +181,12 @@ class Problem {
 
   /// Adds a residual over `blocks` (order = Jacobian column order). Returns its id.
   /// The ids are copied into one flat list (no allocation per residual once it has grown).
-  ResidualId add_residual(std::unique_ptr<ResidualBlock> residual, const std::vector<BlockId>& blocks,
-                          ResidualWeight w = {});
+  /// A residual from an arena must come from this problem's arena() (std::invalid_argument
+  /// otherwise: another problem's arena may be freed first).
+  ResidualId add_residual(ResidualPtr residual, const std::vector<BlockId>& blocks, ResidualWeight w = {});
+  /// Where residuals added to this problem can be built without one heap allocation each
+  /// (arena().make<T>(...)); it lives as long as the problem.
+  ResidualArena& arena() { return arena_; }
   /// Convenience overload for callables.
   ResidualId add_residual(int dim, const std::vector<BlockId>& blocks, FunctionResidual::Fn fn,
                           ResidualWeight w = {});
@@ -163,7 +220,7 @@ class Problem {
     bool fixed = false;
   };
   struct Residual {
-    std::unique_ptr<ResidualBlock> block;
+    ResidualPtr block;
     std::size_t first_block = 0, num_blocks = 0;  // in block_ids_
     ResidualWeight weight;
     int dim = 0;
@@ -173,6 +230,7 @@ class Problem {
   std::size_t index_slot(const void* data) const;
 
   std::vector<Block> blocks_;
+  ResidualArena arena_;  // before residuals_: destroyed after the residuals it holds
   std::vector<Residual> residuals_;
   std::vector<BlockId> block_ids_;  // every residual's ids, back to back
   // Memory -> BlockId: open addressing with linear probing, load <= 1/2 (a node-based map

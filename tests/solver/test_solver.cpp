@@ -2,9 +2,11 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include <tbb/task_arena.h>
@@ -42,7 +44,7 @@ World make_world(int n, std::mt19937& rng) {
   return w;
 }
 
-void fill_problem(World& w, int num_res, std::mt19937 rng, Problem* P) {
+void fill_problem(World& w, int num_res, std::mt19937 rng, Problem* P, bool in_arena = false) {
   const int n = static_cast<int>(w.R.size());
   std::uniform_int_distribution<int> B(0, n - 1);
   std::vector<BlockId> rid(n), vid(n);
@@ -58,7 +60,9 @@ void fill_problem(World& w, int num_res, std::mt19937 rng, Problem* P) {
     int c = B(rng);
     if (c == b) c = (b + 1) % n;
     const Eigen::Vector3d y = w.R_true[a] * (w.v_true[b] - w.v_true[c]);
-    P->add_residual(std::make_unique<RelResidual>(&w.R[a], &w.v[b], &w.v[c], y), {rid[a], vid[b], vid[c]},
+    ResidualPtr res = in_arena ? P->arena().make<RelResidual>(&w.R[a], &w.v[b], &w.v[c], y)
+                               : ResidualPtr(std::make_unique<RelResidual>(&w.R[a], &w.v[b], &w.v[c], y));
+    P->add_residual(std::move(res), {rid[a], vid[b], vid[c]},
                     ResidualWeight(4.0, 1.0 + 0.01 * (k % 7), k % 3 == 0 ? Loss::huber(2.0) : Loss::none()));
   }
 }
@@ -460,4 +464,67 @@ TEST_CASE("Problem: registering memory is idempotent and found again, across ind
   const BlockSpan got = P.residual_blocks(r);
   REQUIRE(got.size() == 3);
   CHECK(std::vector<BlockId>(got.begin(), got.end()) == blocks);
+}
+
+namespace {
+/// Counts its destructions; `Pad` bytes of payload (a large one fills more than a chunk).
+template <std::size_t Pad>
+struct CountedResidual final : ResidualBlock {
+  explicit CountedResidual(int* destroyed) : destroyed_(destroyed) {}
+  ~CountedResidual() override { ++*destroyed_; }
+  int dim() const override { return 1; }
+  bool evaluate(double* r, double* J) const override {
+    r[0] = pad_[0];
+    if (J) J[0] = J[1] = J[2] = 0.0;
+    return true;
+  }
+  int* destroyed_;
+  std::array<double, Pad> pad_{};
+};
+}  // namespace
+
+TEST_CASE("Problem: residuals built in its arena solve as heap ones, are destroyed with it, stay its own",
+          "[solver][problem]") {
+  // The same problem with heap and arena residuals: bit-identical solve.
+  std::mt19937 rng(11);
+  World w1 = make_world(12, rng);
+  World w2 = w1;
+  Problem P1, P2;
+  fill_problem(w1, 400, std::mt19937(5), &P1, false);
+  fill_problem(w2, 400, std::mt19937(5), &P2, true);
+  CHECK(P2.arena().chunks() >= 1);
+  CHECK(P1.arena().chunks() == 0);
+  SolverOptions so;
+  so.max_iterations = 20;
+  Solver s1(so), s2(so);
+  const SolverResult r1 = s1.solve(P1), r2 = s2.solve(P2);
+  CHECK(r1.final_cost == r2.final_cost);
+  CHECK(r1.iterations == r2.iterations);
+  for (std::size_t i = 0; i < w1.R.size(); ++i) {
+    CHECK(w1.R[i] == w2.R[i]);
+    CHECK(w1.v[i] == w2.v[i]);
+  }
+  // A moved problem keeps its residuals (and their memory).
+  Problem P3 = std::move(P2);
+  CHECK(P3.evaluate_cost() == Approx(r2.final_cost).epsilon(1e-12));
+
+  // Many small residuals over several chunks and one larger than a chunk: every destructor
+  // runs once when the problem goes.
+  int destroyed = 0;
+  {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    Problem P;
+    const BlockId b = P.add_vector_block(&v);
+    for (int i = 0; i < 3000; ++i) P.add_residual(P.arena().make<CountedResidual<8>>(&destroyed), {b});
+    P.add_residual(P.arena().make<CountedResidual<20000>>(&destroyed), {b});
+    P.add_residual(std::make_unique<CountedResidual<1>>(&destroyed), {b});  // heap, same problem
+    CHECK(P.arena().chunks() >= 3);
+    CHECK(P.num_residuals() == 3002);
+    CHECK(destroyed == 0);
+    // From another problem's arena: refused (that arena may be freed first).
+    Problem other;
+    CHECK_THROWS_AS(P.add_residual(other.arena().make<CountedResidual<1>>(&destroyed), {b}), std::invalid_argument);
+    CHECK(destroyed == 1);  // the refused residual, destroyed on the way out
+  }
+  CHECK(destroyed == 3003);
 }
