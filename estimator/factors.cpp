@@ -167,10 +167,16 @@ std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, SplitSpline
                                            bool with_position) {
   std::vector<solver::BlockId> ids;
   ids.reserve(with_position ? 8 : 4);
-  for (int k = 0; k < 4; ++k) ids.push_back(problem.add_rotation_block(&traj.rot.cp(s + k)));
-  if (with_position)
-    for (int k = 0; k < 4; ++k) ids.push_back(problem.add_vector_block(&traj.pos.cp(s + k)));
+  spline_blocks(problem, traj, s, with_position, &ids);
   return ids;
+}
+
+void spline_blocks(solver::Problem& problem, SplitSpline& traj, int s, bool with_position,
+                   std::vector<solver::BlockId>* ids) {
+  ids->clear();
+  for (int k = 0; k < 4; ++k) ids->push_back(problem.add_rotation_block(&traj.rot.cp(s + k)));
+  if (with_position)
+    for (int k = 0; k < 4; ++k) ids->push_back(problem.add_vector_block(&traj.pos.cp(s + k)));
 }
 
 solver::ResidualPtr make_gyro_factor(const SplitSpline& traj, double t, const Vector3d& gyro,

@@ -18,6 +18,9 @@ namespace trail::estimator {
 /// returns their ids, rotations first.
 std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, spline::SplitSpline& traj,
                                            int s, bool with_position);
+/// The same ids into *ids (cleared first; no allocation once it has the capacity).
+void spline_blocks(solver::Problem& problem, spline::SplitSpline& traj, int s, bool with_position,
+                   std::vector<solver::BlockId>* ids);
 
 solver::ResidualPtr make_gyro_factor(const spline::SplitSpline& traj, double t,
                                      const Eigen::Vector3d& gyro, const Eigen::Vector3d* b_g,

@@ -313,24 +313,28 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
                                          const std::vector<double>* doppler_scale) {
   const solver::BlockId id_bg = P.add_vector_block(&bg);
   const solver::BlockId id_ba = P.add_vector_block(&ba);
+  std::vector<solver::BlockId> rot, all;  // block lists, refilled per residual
+  rot.reserve(9);
+  all.reserve(9);
   for (const auto* m : w.imu) {
     const int s = traj->rot.segment(m->t).s;
-    auto rot = spline_blocks(P, *traj, s, false);
+    spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
     P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg, &P.arena()), rot,
                    solver::ResidualWeight(weights.gyro));
-    auto all = spline_blocks(P, *traj, s, true);
+    spline_blocks(P, *traj, s, true, &all);
     all.push_back(id_ba);
     P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba, &P.arena()), all,
                    solver::ResidualWeight(weights.accel));
   }
   for (const GapSample& gs : w.gaps) {
     const int s = traj->rot.segment(gs.t).s;
-    auto rot = spline_blocks(P, *traj, s, false);
+    spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
     P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg, &P.arena()), rot,
                    solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
-    P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), spline_blocks(P, *traj, s, true),
+    spline_blocks(P, *traj, s, true, &all);
+    P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all,
                    solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
   }
   if (w.radar_on) {
@@ -342,9 +346,10 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
       for (std::size_t j = f0; j < f1; ++j) {
         const int s = traj->rot.segment(w.dop[j].t).s;
         const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
+        spline_blocks(P, *traj, s, true, &all);
         P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler,
                                            &P.arena()),
-                       spline_blocks(P, *traj, s, true),
+                       all,
                        solver::ResidualWeight(w_d, sc,
                                               solver::Loss::cauchy(opt.doppler_cauchy_scale)));
         if (!eiv) continue;
@@ -356,8 +361,8 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         // negative weight, so no new Jacobian is needed.
         for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
                                                       opt.doppler_los_sigma_az_rad))
-          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()),
-                         spline_blocks(P, *traj, s, true), solver::ResidualWeight(w_d, -sc));
+          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()), all,
+                         solver::ResidualWeight(w_d, -sc));
       }
     }
   }
@@ -451,7 +456,7 @@ void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<
   for (std::size_t i : which) {
     const int s = traj->rot.segment(points[i].t).s;
     if (s != seg_prev) {
-      seg_blocks = spline_blocks(P, *traj, s, true);
+      spline_blocks(P, *traj, s, true, &seg_blocks);
       seg_prev = s;
     }
     P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
