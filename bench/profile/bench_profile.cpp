@@ -691,7 +691,8 @@ int main(int argc, char** argv) {
     return o.str();
   };
   js << "{\"label\": \"" << label << "\", \"quick\": " << (a.quick ? "true" : "false")
-     << ", \"cpu\": \"" << cpu << "\", \"hardware_threads\": " << hw << ", \"load_average_start\": "
+     << ", \"cpu\": \"" << cpu << "\", \"hardware_threads\": " << hw
+     << ", \"estimator_threads\": " << a.threads << ", \"load_average_start\": "
      << num(load[0]) << ", \"wall_s\": " << num(wall) << ",\n  \"scaling\": {\"duration_s\": "
      << num(a.scaling_duration) << ", \"points\": " << scaling_js(pts_rows)
      << ",\n    \"knots\": " << scaling_js(knot_rows) << "},\n";
