@@ -2,6 +2,7 @@
 // Internal: the k nearest of a small candidate buffer, shared by the scan grid's and the
 // local map's k-nearest searches. Not installed as public API.
 #include <algorithm>
+#include <cassert>
 #include <cstddef>
 #include <cstdint>
 
@@ -30,6 +31,7 @@ std::size_t placeRanked(float* d, Payload* p, std::size_t n, std::size_t k, floa
 template <class Payload>
 std::size_t rankSelectByArrival(float* d, Payload* p, std::size_t n, std::size_t k, float* rd, Payload* rp) {
   std::uint32_t rank[256];
+  assert(n <= 256);
   for (std::size_t i = 0; i < n; ++i) {
     const float di = d[i];
     std::uint32_t r = 0;
@@ -40,10 +42,12 @@ std::size_t rankSelectByArrival(float* d, Payload* p, std::size_t n, std::size_t
   return placeRanked(d, p, n, k, rd, rp, rank);
 }
 
-/// As rankSelectByArrival, but of equal distances the lower id goes first (ids distinct).
+/// As rankSelectByArrival (n <= 256), but of equal distances the lower id goes first (ids
+/// distinct).
 inline std::size_t rankSelectById(float* d, std::int32_t* id, std::size_t n, std::size_t k, float* rd,
                                   std::int32_t* rid) {
   std::uint32_t rank[256];
+  assert(n <= 256);
   for (std::size_t i = 0; i < n; ++i) {
     const float di = d[i];
     const std::int32_t ii = id[i];

@@ -136,6 +136,18 @@ bool ResidualArena::owns(const void* p) const {
   return false;
 }
 
+Problem& Problem::operator=(Problem&& o) noexcept {
+  if (this != &o) {
+    residuals_.clear();  // destroyed while their arena still holds them
+    blocks_ = std::move(o.blocks_);
+    arena_ = std::move(o.arena_);
+    residuals_ = std::move(o.residuals_);
+    block_ids_ = std::move(o.block_ids_);
+    index_ = std::move(o.index_);
+  }
+  return *this;
+}
+
 ResidualId Problem::add_residual(ResidualPtr residual, const std::vector<BlockId>& blocks, ResidualWeight w) {
   assert(residual && !blocks.empty());
   if (residual.get_deleter().in_arena && !arena_.owns(residual.get()))

@@ -169,7 +169,9 @@ class Problem {
   Problem(const Problem&) = delete;
   Problem& operator=(const Problem&) = delete;
   Problem(Problem&&) = default;
-  Problem& operator=(Problem&&) = default;
+  /// This problem's residuals go before its arena (a member-wise move would free the arena
+  /// under them).
+  Problem& operator=(Problem&& o) noexcept;
 
   /// Registers user memory as a block (idempotent per pointer). Memory must outlive the
   /// problem and stay at the same address.

@@ -504,9 +504,21 @@ TEST_CASE("Problem: residuals built in its arena solve as heap ones, are destroy
     CHECK(w1.R[i] == w2.R[i]);
     CHECK(w1.v[i] == w2.v[i]);
   }
-  // A moved problem keeps its residuals (and their memory).
+  // A moved problem keeps its residuals (and their memory); one moved onto another problem
+  // with arena residuals of its own destroys those first.
   Problem P3 = std::move(P2);
   CHECK(P3.evaluate_cost() == Approx(r2.final_cost).epsilon(1e-12));
+  int gone = 0;
+  {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    Problem P4;
+    const BlockId b = P4.add_vector_block(&v);
+    for (int i = 0; i < 100; ++i) P4.add_residual(P4.arena().make<CountedResidual<8>>(&gone), {b});
+    P4 = std::move(P3);
+    CHECK(gone == 100);
+    CHECK(P4.num_residuals() == 400);
+    CHECK(P4.evaluate_cost() == Approx(r2.final_cost).epsilon(1e-12));
+  }
 
   // Many small residuals over several chunks and one larger than a chunk: every destructor
   // runs once when the problem goes.
