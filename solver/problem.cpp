@@ -87,7 +87,7 @@ BlockId Problem::find_block(const void* memory) const {
 }
 
 namespace {
-constexpr std::size_t kArenaAlign = 64;           // chunk alignment (any residual's alignof)
+constexpr std::size_t kArenaAlign = ResidualArena::kAlign;
 constexpr std::size_t kArenaChunk = 64 * 1024;  // bytes per chunk (a large object gets its own)
 }  // namespace
 

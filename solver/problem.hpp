@@ -118,11 +118,13 @@ class ResidualArena {
   ResidualArena& operator=(const ResidualArena&) = delete;
   ResidualArena(ResidualArena&& o) noexcept;
   ResidualArena& operator=(ResidualArena&& o) noexcept;
+  static constexpr std::size_t kAlign = 64;  ///< chunk alignment: the largest alignof served
 
   /// A T constructed from args in the arena.
   template <class T, class... Args>
   ResidualPtr make(Args&&... args) {
     static_assert(std::is_base_of_v<ResidualBlock, T>, "T must be a ResidualBlock");
+    static_assert(alignof(T) <= kAlign, "over-aligned residual type");
     void* p = allocate(sizeof(T), alignof(T));
     return ResidualPtr(new (p) T(std::forward<Args>(args)...), ResidualDeleter(true));
   }
