@@ -1,0 +1,135 @@
+// Window step 2 (DESIGN.md section 5): the radar outlier filter and the Doppler sign check.
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "estimator/estimator_impl.hpp"
+#include "spline/residuals.hpp"
+
+namespace trail::estimator {
+
+using namespace detail;
+
+// Radar alone cannot tell the Doppler sign: flipping it flips the fitted ego-velocity. From
+// a still start an IMU strapdown velocity (v = 0 when motion begins, the IMU-propagated
+// rotation, the current biases) runs beside the estimate for kHorizon seconds; once
+// |v_R| > 0.3 m/s each frame's RANSAC fit v_fit is compared with it: closer to v_imu means
+// the configured sign, closer to -v_imu the opposite. After kVotes decided frames the check
+// ends; a clear majority for the flipped sign is a warning in the notes (the velocity filter
+// then rejects most detections, so the windows run as LIO and say so).
+void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
+                                         const std::vector<const sensors::ImuSample*>& imu_w) {
+  constexpr double kMinSpeed = 0.3;  // [m/s]
+  constexpr double kHorizon = 10.0;  // [s] strapdown drift bound, from the onset of motion
+  constexpr double kStillSpeed = 0.05;  // [m/s]
+  constexpr std::int64_t kVotes = 20;
+  auto conclude = [&]() {
+    sign_check_done = true;
+    const std::int64_t n = counters.doppler_sign_agree + counters.doppler_sign_flipped;
+    const std::string counts = std::to_string(counters.doppler_sign_agree) + " agree, " +
+                               std::to_string(counters.doppler_sign_flipped) + " flipped";
+    doppler_sign_flipped_warned = n >= kVotes / 2 && counters.doppler_sign_flipped * 4 > n * 3;
+    if (doppler_sign_flipped_warned)
+      notes.push_back("warning: radar Doppler sign disagrees with the IMU (" + counts +
+                      " of the moving frames); check doppler_sign in the config");
+    else if (n >= kVotes / 2 && counters.doppler_sign_agree * 4 > n * 3)
+      notes.push_back("radar Doppler sign agrees with the IMU (" + counts + ")");
+    else
+      notes.push_back("radar Doppler sign check undecided (" + counts + ")");
+  };
+  // While the estimate stands still (Doppler ~ 0 whatever its sign, so the estimate is right)
+  // the strapdown restarts: the horizon counts from the onset of motion.
+  if (traj->pos.velocity(f.t).norm() < kStillSpeed) {
+    sign_v_W.setZero();
+    sign_t0 = sign_t = f.t;
+    return;
+  }
+  if (f.t - sign_t0 > kHorizon) {
+    conclude();
+    return;
+  }
+  Vector3d gyro = Vector3d::Zero();
+  for (const sensors::ImuSample* m : imu_w) {
+    if (m->t > f.t) break;
+    gyro = m->gyro;
+    if (m->t <= sign_t) continue;
+    const Matrix3d R = traj->rot.rotation(m->t);
+    sign_v_W += (R * (m->acc - ba) + g_W) * (m->t - sign_t);
+    sign_t = m->t;
+  }
+  const Matrix3d R_f = traj->rot.rotation(f.t);
+  const Vector3d v_imu =
+      T_I_R.R.transpose() * (R_f.transpose() * sign_v_W + Vector3d(gyro - bg).cross(T_I_R.t));
+  if (v_imu.norm() <= kMinSpeed || f.detections.size() < 5) return;
+  frontend::EgoVelocityOptions eo;
+  eo.inlier_threshold_mps = opt.ransac_threshold_mps;
+  const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, sign_rng, eo);
+  if (!ev.ok) return;
+  const double e_same = (ev.v_R - v_imu).norm(), e_flip = (ev.v_R + v_imu).norm();
+  if (std::abs(e_same - e_flip) < 0.5 * kMinSpeed) return;  // undecided frame
+  if (e_same < e_flip)
+    ++counters.doppler_sign_agree;
+  else
+    ++counters.doppler_sign_flipped;
+  if (counters.doppler_sign_agree + counters.doppler_sign_flipped >= kVotes) conclude();
+}
+
+// DESIGN.md 5 step 2 (a deliberate refinement of the paper): keep a detection when its
+// Doppler is within delta_v of v_R predicted on the IMU-propagated spline at the frame's
+// own time; RANSAC ego-velocity when no usable prediction exists.
+std::vector<Estimator::Impl::DopplerObs> Estimator::Impl::filter_radar(
+    const std::vector<sensors::RadarFrame>& frames, const std::vector<const sensors::ImuSample*>& imu_w,
+    ScanDiagnostics* diag, std::string* gate_note) {
+  const bool use_radar_mode = opt.mode != Mode::kLio;
+  // A gate that rejected (nearly) everything for kGateLockout windows in a row while the
+  // radar saw plenty means the prediction, not the radar, is wrong: re-acquire by RANSAC
+  // — only once the Doppler sign check has concluded the sign is right: a flipped sign also
+  // empties the gate, and RANSAC on flipped Doppler would carry the estimate backwards.
+  constexpr int kGateLockout = 3;
+  const bool gate_locked =
+      gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned;
+  std::vector<DopplerObs> dop;
+  for (const auto& f : frames) {
+    diag->radar_points += int(f.detections.size());
+    frontend::RadarFilterResult fr;
+    if (velocity_prior_ok && traj->contains(f.t) && !gate_locked) {
+      frontend::RadarFilterOptions ro;
+      ro.delta_v_mps = opt.delta_v_mps;
+      const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
+      if (!sign_check_done) check_doppler_sign(f, imu_w);
+      fr = frontend::filterByVelocity(f.detections, v_pred, ro);
+    } else {
+      frontend::EgoVelocityOptions eo;
+      eo.inlier_threshold_mps = opt.ransac_threshold_mps;
+      const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, rng, eo);
+      diag->radar_ransac = true;
+      if (ev.ok) {
+        for (std::size_t j : ev.inliers) {
+          Eigen::Vector3d l;
+          if (frontend::lineOfSight(f.detections[j], 1e-3, &l)) {
+            fr.inliers.push_back(j);
+            fr.los_R.push_back(l);
+          }
+        }
+      }
+    }
+    for (std::size_t k = 0; k < fr.inliers.size(); ++k)
+      dop.push_back({f.t, fr.los_R[k], f.detections[fr.inliers[k]].doppler});
+  }
+  diag->radar_inliers = int(dop.size());
+  counters.radar_frames_used += std::int64_t(frames.size());
+  if (gate_locked) {
+    *gate_note = "radar gate rejected " + std::to_string(gate_miss_windows) +
+                 " windows in a row: re-acquired by RANSAC";
+    gate_miss_windows = 0;
+  } else if (!diag->radar_ransac && use_radar_mode &&
+             diag->radar_points >= 4 * opt.min_radar_inliers &&
+             int(dop.size()) < opt.min_radar_inliers) {
+    ++gate_miss_windows;
+  } else {
+    gate_miss_windows = 0;
+  }
+  return dop;
+}
+
+}  // namespace trail::estimator
