@@ -159,9 +159,7 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t c;
     if (I.dense) {
-      // Inside the box by construction: the slot without bounds checks.
-      const auto& q = I.coord[i];
-      const auto s = static_cast<std::uint32_t>(((q[0] - I.lo[0]) * I.dim[1] + (q[1] - I.lo[1])) * I.dim[2] + (q[2] - I.lo[2]));
+      const auto s = static_cast<std::uint32_t>(I.slot(I.coord[i]));
       c = I.table[s];
       if (c == Impl::kNone) {
         c = static_cast<std::uint32_t>(I.start.size());
@@ -263,37 +261,27 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   // stage 2 adds the other 19 of the 27 cells. The order of visits does not change the
   // result: candidates are ranked by (distance, index).
   std::array<std::int64_t, 3> cell0;
-  std::array<int, 3> near;  // -1 or +1: the side of the nearer neighbour per axis
+  std::array<double, 3> frac;  // the query's offset inside its cell, in cell units
+  std::array<int, 3> near;     // -1 or +1: the side of the nearer neighbour per axis
   double bound = I.cell;
+  bool inner = I.dense;  // the query's cell is inside the unpadded box
   for (int a = 0; a < 3; ++a) {
     const double f = double(query[a]) * I.inv;
     cell0[a] = detail::floorToInt(f);
-    const double frac = f - static_cast<double>(cell0[a]);
-    near[a] = frac < 0.5 ? -1 : 1;
-    bound = std::min(bound, std::max(frac, 1.0 - frac) * I.cell);
+    frac[a] = f - static_cast<double>(cell0[a]);
+    near[a] = frac[a] < 0.5 ? -1 : 1;
+    bound = std::min(bound, std::max(frac[a], 1.0 - frac[a]) * I.cell);
+    const std::int64_t u = cell0[a] - I.lo[a];
+    inner = inner && u >= 1 && u <= I.dim[a] - 2;
   }
-  // Dense table and the query's cell inside the unpadded box: neighbour slots are offsets
-  // from its slot, and an empty slot reads as the empty cell (no branch on occupancy).
+  // Dense table and an inner cell: neighbour slots are offsets from its slot (the padding
+  // holds them all). An empty slot reads as the empty cell (no branch on occupancy).
   const std::uint32_t empty = static_cast<std::uint32_t>(I.start.size() - 2);
-  std::int64_t s0 = -1;
-  if (I.dense) {
-    s0 = 0;
-    for (int a = 0; a < 3; ++a) {
-      const std::int64_t u = cell0[a] - I.lo[a];
-      if (u < 1 || u > I.dim[a] - 2) {
-        s0 = -1;
-        break;
-      }
-      s0 = s0 * I.dim[a] + u;
-    }
-  }
+  const std::int64_t s0 = inner ? I.slot(cell0) : -1;
   const std::int64_t sy = I.dim[2], sx = I.dim[1] * I.dim[2];
   auto cellAt = [&](int dx, int dy, int dz) -> std::uint32_t {
-    if (s0 >= 0) {
-      const std::uint32_t c = I.table[static_cast<std::size_t>(s0 + dx * sx + dy * sy + dz)];
-      return c == Impl::kNone ? empty : c;
-    }
-    const std::uint32_t c = I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz});
+    const std::uint32_t c = s0 >= 0 ? I.table[static_cast<std::size_t>(s0 + dx * sx + dy * sy + dz)]
+                                    : I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz});
     return c == Impl::kNone ? empty : c;
   };
   auto inBlock = [&](int d, int a) { return d == 0 || d == near[a]; };
@@ -313,10 +301,7 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
     // (the threshold only falls): skip it without a lookup. Box distances per axis and
     // offset -1, 0, +1, with a margin for the float distances' rounding.
     std::array<std::array<double, 3>, 3> box;
-    for (int a = 0; a < 3; ++a) {
-      const double frac = double(query[a]) * I.inv - static_cast<double>(cell0[a]);
-      box[a] = {frac * frac, 0.0, (1.0 - frac) * (1.0 - frac)};
-    }
+    for (int a = 0; a < 3; ++a) box[a] = {frac[a] * frac[a], 0.0, (1.0 - frac[a]) * (1.0 - frac[a])};
     const double cell2 = I.cell * I.cell * (1.0 - 1e-4);
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
