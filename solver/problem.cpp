@@ -7,6 +7,7 @@
 #include <cmath>
 #include <new>
 #include <stdexcept>
+#include <utility>
 
 #include "spline/so3.hpp"
 
@@ -93,18 +94,13 @@ constexpr std::size_t kArenaChunk = 64 * 1024;  // bytes per chunk (a large obje
 
 ResidualArena::~ResidualArena() { release(); }
 
-ResidualArena::ResidualArena(ResidualArena&& o) noexcept : chunks_(std::move(o.chunks_)), used_(o.used_) {
-  o.chunks_.clear();
-  o.used_ = 0;
-}
+ResidualArena::ResidualArena(ResidualArena&& o) noexcept { *this = std::move(o); }
 
 ResidualArena& ResidualArena::operator=(ResidualArena&& o) noexcept {
   if (this != &o) {
     release();
-    chunks_ = std::move(o.chunks_);
-    used_ = o.used_;
-    o.chunks_.clear();
-    o.used_ = 0;
+    chunks_ = std::exchange(o.chunks_, {});
+    used_ = std::exchange(o.used_, 0);
   }
   return *this;
 }
