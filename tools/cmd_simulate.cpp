@@ -115,7 +115,7 @@ void add_simulate_command(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
   auto* cmd = app.add_subcommand("simulate", "simulate a sequence and write it as a dataset directory");
   cmd->add_option("--scene", args->scene, "preset name (tunnel, corridor_loop, open_field, park, "
-                                          "building) or a scene YAML file")->capture_default_str();
+                                          "building, airfield) or a scene YAML file")->capture_default_str();
   cmd->add_option("--out", args->out, "output dataset directory");
   cmd->add_option("--sensors", args->sensors, "sensor config YAML (overrides the defaults)");
   cmd->add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();

@@ -124,8 +124,8 @@ TEST_CASE("BVH cast agrees with brute force over all primitives", "[scene]") {
 
 TEST_CASE("presets load, the path stays clear of obstacles and returns to start", "[scene]") {
   const auto names = list_scene_presets();
-  REQUIRE(names.size() == 5);
-  for (const char* want : {"tunnel", "corridor_loop", "open_field", "park", "building"})
+  REQUIRE(names.size() == 6);
+  for (const char* want : {"tunnel", "corridor_loop", "open_field", "park", "building", "airfield"})
     CHECK(std::find(names.begin(), names.end(), want) != names.end());
   for (const auto& name : names) {
     INFO(name);
