@@ -138,6 +138,40 @@ struct Estimator::Impl {
   void add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
                            const std::vector<std::optional<frontend::PlaneMatch>>& matches,
                            const std::vector<std::size_t>& which);
+  /// A window's LiDAR residual state, shared by its association rounds.
+  struct WindowLidar {
+    bool possible = false;  ///< a scan, a non-empty map and a mode that uses LiDAR (not window 1)
+    std::vector<PlanePoint> points;  ///< residual candidates, time order
+    std::vector<std::optional<frontend::PlaneMatch>> assoc;  ///< per point, its last association
+    std::vector<Vector3d> x_assoc;  ///< where each point was last associated
+    std::vector<Vector3d> x_W;      ///< the points in world on the current spline
+  };
+  /// The LiDAR at t_b on the current spline: where the scan was seen from (the map's
+  /// visibility gate; within ~0.1 m of each point's own sensor position at walking speed).
+  Vector3d lidar_viewpoint(double t_b) const;
+  /// L->x_W from L->points on the current spline.
+  void place_residual_points(double t_a, double t_b, WindowLidar* L) const;
+  /// Steps 5-6: LOS coverage, alpha and gamma from the diagnosis; the Doppler terms' weight
+  /// scale per inlier (1 where the mode or the gate leaves w_R nominal) and their diagnostics.
+  std::vector<double> doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
+                                     frontend::Mode wmode, ScanDiagnostics* diag) const;
+  /// Step 7's outcome: the last problem solved, its plane matches (the indices into the
+  /// window's points it holds) and whether every solve was usable.
+  struct JointSolve {
+    std::unique_ptr<solver::Problem> last;
+    int matches = 0;
+    std::vector<std::size_t> good_solved;
+    bool ok = true;
+  };
+  /// Step 7: <= association_rounds x lm_iterations_per_round; round 0 uses the association
+  /// already in *L, later rounds re-associate the points that moved.
+  JointSolve joint_solve(const WindowInputs& in, const std::vector<double>& dscale, WindowLidar* L,
+                         ScanDiagnostics* diag);
+  /// The window's result after its solve: the pose at t_b, the failure and gap notes, the
+  /// counters, pruning; diag->ms_total from t_start.
+  ScanResult finish_window(double t_a, double t_b, bool first, bool ok, const std::string& gate_note,
+                           double imu_gap_total_s, detail::Clock::time_point t_start,
+                           ScanDiagnostics* diag);
   /// Step 8: the prior from `last` (linearised at lin when given), keeping c_i, i >= s_b, and
   /// the biases; sets prior, prior_tags, need_reanchor and the diagnostics' prior trace and
   /// marginalisation time.

@@ -1,4 +1,5 @@
-// One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order.
+// One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order; steps 2 and
+// 5-7 are in radar_step.cpp and joint_solve.cpp.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -325,24 +326,6 @@ frontend::Degeneracy Estimator::Impl::diagnose_scan(const std::vector<sensors::L
   return deg;
 }
 
-void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
-                                           const std::vector<std::optional<frontend::PlaneMatch>>& matches,
-                                           const std::vector<std::size_t>& which) {
-  int seg_prev = -1;
-  std::vector<solver::BlockId> seg_blocks;
-  for (std::size_t i : which) {
-    const int s = traj->rot.segment(points[i].t).s;
-    if (s != seg_prev) {
-      spline_blocks(P, *traj, s, true, &seg_blocks);
-      seg_prev = s;
-    }
-    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
-                                           matches[i]->q_W, &P.arena()),
-                   seg_blocks,
-                   solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
-  }
-}
-
 // 8. Marginalisation: every c_i with i < s_b and b_{k-1}, over every residual of the window.
 // The kept set is stated positively (c_i, i >= s_b, and b_k); every other block of the
 // problem is marginalised, so no block can linger in the prior unidentified.
@@ -387,6 +370,45 @@ void Estimator::Impl::marginalise_window(const solver::Problem& last, const solv
   diag->ms_marginalisation = ms_since(t_marg);
 }
 
+ScanResult Estimator::Impl::finish_window(double t_a, double t_b, bool first, bool ok, const std::string& gate_note,
+                                          double imu_gap_total_s, Clock::time_point t_start,
+                                          ScanDiagnostics* diag) {
+  ScanResult res;
+  res.has_pose = true;
+  res.t = t_b;
+  res.T_W_I.R = traj->rot.rotation(t_b);
+  res.T_W_I.t = traj->pos.position(t_b);
+  res.v_W = traj->pos.velocity(t_b);
+  res.b_g = bg;
+  res.b_a = ba;
+  if (!ok || !res.T_W_I.t.allFinite()) {
+    diag->status = "failed";
+    ++counters.scans_failed;
+    velocity_prior_ok = false;
+  } else {
+    velocity_prior_ok = true;
+  }
+  // A window much longer than the scan period bridges a sensor gap (a LiDAR dropout, say).
+  if (!first && t_b - t_a > opt.gap_warn_s) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "window spans %.2f s: input gap bridged", t_b - t_a);
+    prepend_message(&diag->message, buf);
+  }
+  if (!gate_note.empty()) prepend_message(&diag->message, gate_note);
+  if (imu_gap_total_s > 0.0) {
+    char buf[112];
+    std::snprintf(buf, sizeof buf, "IMU gap of %.3f s in this window: bridged by a motion prior",
+                  imu_gap_total_s);
+    prepend_message(&diag->message, buf);
+  }
+  ++counters.scans_processed;
+  t_prev_end = t_b;
+  prune(t_b - 0.5);
+  diag->ms_total = ms_since(t_start);
+  res.diag = *diag;
+  return res;
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -429,7 +451,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.
-  std::vector<PlanePoint> plane_pts;   // residual candidates
+  WindowLidar L;
+  L.possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
   auto preprocess_scan = [&] {
     if (!scan) return;
@@ -453,14 +476,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
     const std::size_t n_sel = sel.size();
     const std::size_t n_res = frontend::capCount(n_sel, std::size_t(opt.max_plane_residuals));
-    plane_pts.reserve(n_res);
+    L.points.reserve(n_res);
     for (std::size_t i = 0; i < n_res; ++i) {
       const auto& pt = base[sel[frontend::capIndex(i, n_sel, n_res)]];
-      plane_pts.push_back({pt.t, pt.p_L.cast<double>()});
+      L.points.push_back({pt.t, pt.p_L.cast<double>()});
     }
     // Time order: the residuals of one spline segment become consecutive, which the solver's
     // assembly sums as one run.
-    std::stable_sort(plane_pts.begin(), plane_pts.end(),
+    std::stable_sort(L.points.begin(), L.points.end(),
                      [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
     diag.ms_preprocess += ms_since(t_rs);
   };
@@ -495,27 +518,13 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // The first association needs only the RI spline and the residual points: it follows the
   // residual selection on the worker, beside the normals (the thread done first helps with
   // its parallel loop).
-  const bool lidar_possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
-  std::vector<std::optional<frontend::PlaneMatch>> assoc;
-  std::vector<Eigen::Vector3d> x_assoc;  // where each point was last associated
-  std::vector<Eigen::Vector3d> x_W;  // the residual points in world on the current spline
-  // The LiDAR at the scan end on the current spline: where the scan was seen from (the map's
-  // visibility gate; within ~0.1 m of each point's own sensor position at walking speed).
-  auto lidar_viewpoint = [&]() -> Vector3d {
-    return traj->pos.position(t_b) + traj->rot.rotation(t_b) * T_I_L.t;
-  };
-  auto place_residual_points = [&] {
-    const PoseTable poses(*traj, t_a, t_b);
-    x_W.resize(plane_pts.size());
-    for (std::size_t i = 0; i < plane_pts.size(); ++i) x_W[i] = poses.world(plane_pts[i].t, T_I_L, plane_pts[i].p_L);
-  };
   auto select_and_associate = [&] {
     select_residuals();
-    if (!lidar_possible) return;
+    if (!L.possible) return;
     const auto t_as = Clock::now();
-    place_residual_points();
-    assoc = map.associate(x_W, workers.threads(), lidar_viewpoint());
-    x_assoc = x_W;
+    place_residual_points(t_a, t_b, &L);
+    L.assoc = map.associate(L.x_W, workers.threads(), lidar_viewpoint(t_b));
+    L.x_assoc = L.x_W;
     diag.ms_association += ms_since(t_as);
   };
   workers.run_pair(select_and_associate, [&] {
@@ -533,101 +542,16 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // 5-6. LOS coverage and weights, computed once after RI initialisation.
   const auto t_w = Clock::now();
-  std::vector<Eigen::Vector3d> los;
-  los.reserve(dop.size());
-  for (const auto& o : dop) los.push_back(o.l_R);
-  frontend::WeightOptions wo;
-  wo.eta = opt.eta;
-  wo.max_cond_M = opt.cond_max;
-  wo.gamma_max = opt.gamma_max;
-  const frontend::RadarWeights rw = frontend::computeRadarWeights(deg, R_L_R, los, wo);
-  std::vector<double> dscale(dop.size(), 1.0);
-  for (std::size_t j = 0; j < dop.size(); ++j) dscale[j] = rw.scale(wmode, j);
-  diag.gamma_raw = deg.valid ? rw.gamma_raw : 1.0;
-  diag.gamma_applied = (wmode == frontend::Mode::gamma || wmode == frontend::Mode::full) ? rw.gamma_applied : 1.0;
-  diag.coverage_ok = rw.coverage_ok;
-  diag.cond_M = rw.cond_M;
-  if (wmode == frontend::Mode::alpha || wmode == frontend::Mode::full) {
-    diag.alpha_min = rw.alpha_min;
-    diag.alpha_mean = rw.alpha_mean;
-    diag.alpha_max = rw.alpha_max;
-  }
+  const std::vector<double> dscale = doppler_scales(deg, dop, wmode, &diag);
   const double ms_pre_all = ms_since(t_pre);
   diag.ms_reweight = ms_rw_normals + ms_since(t_w);
 
   // 7. Joint solve with plane re-association.
   const auto t_opt = Clock::now();
-  std::unique_ptr<solver::Problem> last;
-  int matches = 0;
-  // Re-association after a round moves only the points whose world position moved more
-  // than reassociation_move_m since they were last associated: the others keep their plane.
-  // A round whose matches all stay the same would solve the previous round's problem
-  // again, so the loop ends there.
-  std::vector<std::size_t> good, good_prev, good_solved;  // good_solved: in `last`
-  std::vector<Eigen::Vector3d> x_moved;
-  std::vector<std::size_t> moved;
-  const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
-  for (int round = 0; round < (lidar_possible ? opt.association_rounds : 1); ++round) {
-    bool changed = round == 0;
-    const auto t_as = Clock::now();
-    if (lidar_possible) {
-      // Round 0's association ran beside the normals (select_and_associate).
-      if (round > 0) {
-        place_residual_points();
-        moved.clear();
-        x_moved.clear();
-        for (std::size_t i = 0; i < x_W.size(); ++i)
-          if ((x_W[i] - x_assoc[i]).squaredNorm() > move2) {
-            moved.push_back(i);
-            x_moved.push_back(x_W[i]);
-          }
-        std::vector<std::optional<frontend::PlaneMatch>> re;
-        const Vector3d view = lidar_viewpoint();
-        workers.execute([&] { re = map.associate(x_moved, workers.threads(), view); });
-        for (std::size_t k = 0; k < moved.size(); ++k) {
-          auto& old = assoc[moved[k]];
-          const bool same = old.has_value() == re[k].has_value() &&
-                            (!old || (old->n_W == re[k]->n_W && old->q_W == re[k]->q_W));
-          if (!same) changed = true;
-          old = re[k];
-          x_assoc[moved[k]] = x_W[moved[k]];
-        }
-      }
-      good.clear();
-      for (std::size_t i = 0; i < assoc.size(); ++i) {
-        if (!assoc[i]) continue;
-        const double r = assoc[i]->n_W.dot(x_W[i] - assoc[i]->q_W);
-        if (std::abs(r) <= 0.5) good.push_back(i);
-      }
-      if (good != good_prev) changed = true;
-      good_prev = good;
-    }
-    diag.ms_association += ms_since(t_as);
-    if (!changed) break;  // the previous round's problem, already solved
-    const int round_matches =
-        lidar_possible && int(good.size()) >= opt.min_plane_matches ? int(good.size()) : 0;
-    const bool has_work = round_matches > 0 || radar_on || round == 0;
-    if (!has_work) break;  // `last` and `matches` stay those of the previous round
-    const auto t_js = Clock::now();
-    auto P = std::make_unique<solver::Problem>();
-    add_base_residuals(*P, inputs, &dscale);
-    if (round_matches > 0) add_plane_residuals(*P, plane_pts, assoc, good);
-    const auto r = solve(*P, first ? 4 : opt.lm_iterations_per_round, diag.scan_id,
-                         "joint/" + std::to_string(round));
-    diag.ms_joint_solve += ms_since(t_js);
-    diag.iterations += r.iterations;
-    diag.final_cost = r.final_cost;
-    if (!r.usable()) {
-      ok = false;
-      diag.message = std::string("joint solve: ") + r.message;
-    }
-    last = std::move(P);
-    matches = round_matches;
-    good_solved = round_matches > 0 ? good : std::vector<std::size_t>{};
-    ++diag.association_rounds;
-    if (matches == 0) break;  // nothing to re-associate
-    if (r.converged() && r.iterations <= 1) break;
-  }
+  JointSolve js = joint_solve(inputs, dscale, &L, &diag);
+  if (!js.ok) ok = false;
+  std::unique_ptr<solver::Problem>& last = js.last;
+  const int matches = js.matches;
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
   classify_window(opt, first, lidar_on, radar_on, &diag);
@@ -640,7 +564,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
     auto Pn = std::make_unique<solver::Problem>();
     add_base_residuals(*Pn, inputs, nullptr);
-    add_plane_residuals(*Pn, plane_pts, assoc, good_solved);
+    add_plane_residuals(*Pn, L.points, L.assoc, js.good_solved);
     last = std::move(Pn);
     lin = nullptr;  // evaluated by the marginalisation itself
   }
@@ -659,7 +583,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
       pts_W.reserve(base_ptr->size());
       const PoseTable poses(*traj, t_a, t_b);
       for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
-      map.insert(pts_W, lidar_viewpoint());
+      map.insert(pts_W, lidar_viewpoint(t_b));
     }
     diag.ms_mapping = ms_since(t_map);
   };
@@ -667,40 +591,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   workers.run_pair(update_map, marginalise);
   diag.ms_optimisation = ms_before_marg + diag.ms_marginalisation + (ms_pre_all - diag.ms_reweight) + ms_prep_extra;
 
-  ScanResult res;
-  res.has_pose = true;
-  res.t = t_b;
-  res.T_W_I.R = traj->rot.rotation(t_b);
-  res.T_W_I.t = traj->pos.position(t_b);
-  res.v_W = traj->pos.velocity(t_b);
-  res.b_g = bg;
-  res.b_a = ba;
-  if (!ok || !res.T_W_I.t.allFinite()) {
-    diag.status = "failed";
-    ++counters.scans_failed;
-    velocity_prior_ok = false;
-  } else {
-    velocity_prior_ok = true;
-  }
-  // A window much longer than the scan period bridges a sensor gap (a LiDAR dropout, say).
-  if (!first && t_b - t_a > opt.gap_warn_s) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "window spans %.2f s: input gap bridged", t_b - t_a);
-    prepend_message(&diag.message, buf);
-  }
-  if (!gate_note.empty()) prepend_message(&diag.message, gate_note);
-  if (iw.gap_total_s > 0.0) {
-    char buf[112];
-    std::snprintf(buf, sizeof buf, "IMU gap of %.3f s in this window: bridged by a motion prior",
-                  iw.gap_total_s);
-    prepend_message(&diag.message, buf);
-  }
-  ++counters.scans_processed;
-  t_prev_end = t_b;
-  prune(t_b - 0.5);
-  diag.ms_total = ms_since(t_start);
-  res.diag = diag;
-  return res;
+  return finish_window(t_a, t_b, first, ok, gate_note, iw.gap_total_s, t_start, &diag);
 }
 
 }  // namespace trail::estimator

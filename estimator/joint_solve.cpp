@@ -1,0 +1,140 @@
+// Window steps 5-7 (DESIGN.md section 5): the Doppler weights from the diagnosis, and the
+// joint solve with plane re-association.
+#include <algorithm>
+#include <cmath>
+
+#include "estimator/estimator_impl.hpp"
+#include "estimator/factors.hpp"
+
+namespace trail::estimator {
+
+using namespace detail;
+
+Vector3d Estimator::Impl::lidar_viewpoint(double t_b) const {
+  return traj->pos.position(t_b) + traj->rot.rotation(t_b) * T_I_L.t;
+}
+
+void Estimator::Impl::place_residual_points(double t_a, double t_b, WindowLidar* L) const {
+  const PoseTable poses(*traj, t_a, t_b);
+  L->x_W.resize(L->points.size());
+  for (std::size_t i = 0; i < L->points.size(); ++i) L->x_W[i] = poses.world(L->points[i].t, T_I_L, L->points[i].p_L);
+}
+
+std::vector<double> Estimator::Impl::doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
+                                                    frontend::Mode wmode, ScanDiagnostics* diag) const {
+  std::vector<Eigen::Vector3d> los;
+  los.reserve(dop.size());
+  for (const auto& o : dop) los.push_back(o.l_R);
+  frontend::WeightOptions wo;
+  wo.eta = opt.eta;
+  wo.max_cond_M = opt.cond_max;
+  wo.gamma_max = opt.gamma_max;
+  const frontend::RadarWeights rw = frontend::computeRadarWeights(deg, R_L_R, los, wo);
+  std::vector<double> dscale(dop.size(), 1.0);
+  for (std::size_t j = 0; j < dop.size(); ++j) dscale[j] = rw.scale(wmode, j);
+  diag->gamma_raw = deg.valid ? rw.gamma_raw : 1.0;
+  diag->gamma_applied = (wmode == frontend::Mode::gamma || wmode == frontend::Mode::full) ? rw.gamma_applied : 1.0;
+  diag->coverage_ok = rw.coverage_ok;
+  diag->cond_M = rw.cond_M;
+  if (wmode == frontend::Mode::alpha || wmode == frontend::Mode::full) {
+    diag->alpha_min = rw.alpha_min;
+    diag->alpha_mean = rw.alpha_mean;
+    diag->alpha_max = rw.alpha_max;
+  }
+  return dscale;
+}
+
+// 7. Joint solve: IMU + Doppler + point-to-plane + bias + prior. Re-association after a
+// round moves only the points whose world position moved more than reassociation_move_m
+// since they were last associated: the others keep their plane. A round whose matches all
+// stay the same would solve the previous round's problem again, so the loop ends there.
+Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in, const std::vector<double>& dscale,
+                                                         WindowLidar* L, ScanDiagnostics* diag) {
+  JointSolve out;
+  std::vector<std::size_t> good, good_prev;
+  std::vector<Eigen::Vector3d> x_moved;
+  std::vector<std::size_t> moved;
+  const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
+  for (int round = 0; round < (L->possible ? opt.association_rounds : 1); ++round) {
+    bool changed = round == 0;
+    const auto t_as = Clock::now();
+    if (L->possible) {
+      // Round 0's association ran beside the normals (select_and_associate).
+      if (round > 0) {
+        place_residual_points(in.t_a, in.t_b, L);
+        moved.clear();
+        x_moved.clear();
+        for (std::size_t i = 0; i < L->x_W.size(); ++i)
+          if ((L->x_W[i] - L->x_assoc[i]).squaredNorm() > move2) {
+            moved.push_back(i);
+            x_moved.push_back(L->x_W[i]);
+          }
+        std::vector<std::optional<frontend::PlaneMatch>> re;
+        const Vector3d view = lidar_viewpoint(in.t_b);
+        workers.execute([&] { re = map.associate(x_moved, workers.threads(), view); });
+        for (std::size_t k = 0; k < moved.size(); ++k) {
+          auto& old = L->assoc[moved[k]];
+          const bool same = old.has_value() == re[k].has_value() &&
+                            (!old || (old->n_W == re[k]->n_W && old->q_W == re[k]->q_W));
+          if (!same) changed = true;
+          old = re[k];
+          L->x_assoc[moved[k]] = L->x_W[moved[k]];
+        }
+      }
+      good.clear();
+      for (std::size_t i = 0; i < L->assoc.size(); ++i) {
+        if (!L->assoc[i]) continue;
+        const double r = L->assoc[i]->n_W.dot(L->x_W[i] - L->assoc[i]->q_W);
+        if (std::abs(r) <= 0.5) good.push_back(i);
+      }
+      if (good != good_prev) changed = true;
+      good_prev = good;
+    }
+    diag->ms_association += ms_since(t_as);
+    if (!changed) break;  // the previous round's problem, already solved
+    const int round_matches =
+        L->possible && int(good.size()) >= opt.min_plane_matches ? int(good.size()) : 0;
+    const bool has_work = round_matches > 0 || in.radar_on || round == 0;
+    if (!has_work) break;  // out.last and out.matches stay those of the previous round
+    const auto t_js = Clock::now();
+    auto P = std::make_unique<solver::Problem>();
+    add_base_residuals(*P, in, &dscale);
+    if (round_matches > 0) add_plane_residuals(*P, L->points, L->assoc, good);
+    const auto r = solve(*P, in.first ? 4 : opt.lm_iterations_per_round, diag->scan_id,
+                         "joint/" + std::to_string(round));
+    diag->ms_joint_solve += ms_since(t_js);
+    diag->iterations += r.iterations;
+    diag->final_cost = r.final_cost;
+    if (!r.usable()) {
+      out.ok = false;
+      diag->message = std::string("joint solve: ") + r.message;
+    }
+    out.last = std::move(P);
+    out.matches = round_matches;
+    out.good_solved = round_matches > 0 ? good : std::vector<std::size_t>{};
+    ++diag->association_rounds;
+    if (out.matches == 0) break;  // nothing to re-associate
+    if (r.converged() && r.iterations <= 1) break;
+  }
+  return out;
+}
+
+void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
+                                           const std::vector<std::optional<frontend::PlaneMatch>>& matches,
+                                           const std::vector<std::size_t>& which) {
+  int seg_prev = -1;
+  std::vector<solver::BlockId> seg_blocks;
+  for (std::size_t i : which) {
+    const int s = traj->rot.segment(points[i].t).s;
+    if (s != seg_prev) {
+      spline_blocks(P, *traj, s, true, &seg_blocks);
+      seg_prev = s;
+    }
+    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
+                                           matches[i]->q_W, &P.arena()),
+                   seg_blocks,
+                   solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
+  }
+}
+
+}  // namespace trail::estimator
