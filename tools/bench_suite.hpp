@@ -12,8 +12,10 @@ namespace trail::tools::suite {
 
 using Clock = std::chrono::steady_clock;
 
+// DESIGN.md's five scenes and airfield (beyond them: ground only, LIO drifts; in no goal set
+// but the per-scene ones).
 inline const std::vector<std::string> kAllScenes{"tunnel", "park", "open_field", "corridor_loop",
-                                          "building"};
+                                          "building", "airfield"};
 inline const std::vector<std::string> kDegenerate{"tunnel", "park", "open_field"};
 inline const std::vector<std::string> kConstrained{"corridor_loop", "building"};
 inline constexpr double kDefaultEta = 2.0;  // estimator::Options default; its run is `full`
@@ -40,6 +42,9 @@ struct SuiteArgs {
   // fixed and full with the per-frame Doppler floor (Options::doppler_frame_sigma_mps),
   // beyond DESIGN.md section 4 (0 = not run).
   double doppler_frame_sigma = 0.04;
+  // full with its Doppler terms marginalised at the nominal w_R (Options::
+  // marginalize_doppler_nominal, DESIGN.md 5.8's option; false = not run).
+  bool marginalize_nominal = true;
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
@@ -66,6 +71,7 @@ struct Variant {
   double los_el = 0.0, los_az = 0.0;  // Options::doppler_los_sigma_* [rad]
   double plane_curvature = 0.0;       // Options::map_max_plane_curvature
   double frame_sigma = 0.0;           // Options::doppler_frame_sigma_mps
+  bool marginalize_nominal = false;   // Options::marginalize_doppler_nominal
 };
 
 struct RunStats {

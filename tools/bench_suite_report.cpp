@@ -231,7 +231,7 @@ std::string command_line(const SuiteArgs& a) {
   return os.str();
 }
 
-/// Rows of a table comparing runs with and without an option (Tables 4c-4e): per scene the
+/// Rows of a table comparing runs with and without an option (Tables 4c-4f): per scene the
 /// mean ATE of each column's run, then ATE ratios; in the JSON the columns with a key and the
 /// RTE of one run.
 struct OptionColumn {
@@ -541,6 +541,20 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
                  {"full", "full", ""}, {"full, floored", "full_floor", "full_floored_ate_m"}},
                 {{"floored full / floored fixed", "full_floor", "fixed_floor"}, {"floored full / lio", "full_floor", "lio"}},
                 "full_floor", "full_floored_rte_m_per_m");
+  }
+  js << "  ]},\n";
+
+  // ---- Table 4f: Doppler terms marginalised at the nominal w_R, DESIGN.md 5.8's option
+  js << "  \"marginalize_doppler_nominal\": {\"rows\": [\n";
+  if (a.marginalize_nominal) {
+    md << "\n### Table 4f — `full` with its Doppler terms marginalised at the nominal w_R (option "
+          "`marginalize_doppler_nominal`, DESIGN.md 5.8; default: at the weights they were solved with), "
+          "ATE [m], mean over seeds\n\n";
+    option_rows(md, js, R, scenes,
+                {{"lio", "lio", ""}, {"fixed", "fixed", "fixed_ate_m"}, {"full", "full", "full_ate_m"},
+                 {"full, nominal prior", "full_margnom", "full_nominal_prior_ate_m"}},
+                {{"nominal-prior full / fixed", "full_margnom", "fixed"}}, "full_margnom",
+                "full_nominal_prior_rte_m_per_m");
   }
   js << "  ]},\n";
 

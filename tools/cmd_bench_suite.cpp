@@ -67,6 +67,8 @@ std::vector<Variant> variants_for(const std::string& scene, const SuiteArgs& a) 
     v.push_back({"fixed_floor", Mode::kFixed, 1.0, kDefaultEta, 0.0, 0.0, 0.0, 0.0, a.doppler_frame_sigma});
     v.push_back({"full_floor", Mode::kFull, 1.0, kDefaultEta, 0.0, 0.0, 0.0, 0.0, a.doppler_frame_sigma});
   }
+  if (a.marginalize_nominal)  // fixed's Doppler scale is 1: only the adapted modes differ
+    v.push_back({"full_margnom", Mode::kFull, 1.0, kDefaultEta, 0.0, 0.0, 0.0, 0.0, 0.0, true});
   if (scene == a.eta_scene) {
     for (double e : a.etas)
       if (e != kDefaultEta) v.push_back({"full_eta" + k_label(e), Mode::kFull, 1.0, e});
@@ -144,6 +146,7 @@ TaskResult run_task(const std::string& scene_name, std::uint64_t seed, const Sui
     o.doppler_los_sigma_az_rad = v.los_az;
     o.map_max_plane_curvature = v.plane_curvature;
     o.doppler_frame_sigma_mps = v.frame_sigma;
+    o.marginalize_doppler_nominal = v.marginalize_nominal;
     o.num_threads = 1;
     ests.push_back(std::make_unique<estimator::Estimator>(o, sim->calibration()));
     ptrs.push_back(ests.back().get());
@@ -344,6 +347,8 @@ void add_bench_suite_command(CLI::App& app) {
                   "section 4; 0 = skip)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_flag("!--no-marginalize-nominal", a->marginalize_nominal,
+                "skip the run of full with its Doppler terms marginalised at the nominal w_R");
   cmd->add_option("--eta-scene", a->eta_scene, "scene of the eta table")->capture_default_str();
   cmd->add_option("--commit", a->commit,
                   "source revision printed in the outputs (default: git describe --dirty of the "
