@@ -153,7 +153,7 @@ TEST_CASE("every clean Doppler is -l^T v_R from the ground truth and the extrins
 }
 
 TEST_CASE("every clean LiDAR point lies on a scene surface", "[simulator]") {
-  for (const char* name : {"building", "tunnel", "corridor_loop", "open_field", "park"}) {
+  for (const char* name : {"building", "tunnel", "corridor_loop", "open_field", "park", "airfield"}) {
     INFO(name);
     Simulator sim(preset(name), clean_options(6.0, 300));
     const Transform& T_I_L = sim.calibration().T_I_L;
@@ -170,6 +170,36 @@ TEST_CASE("every clean LiDAR point lies on a scene surface", "[simulator]") {
       }
     }
     CHECK(n > 1500);
+  }
+}
+
+TEST_CASE("airfield: within 35 m the LiDAR sees the ground alone, beyond it the objects", "[simulator]") {
+  // What the preset is for (config/scenes/airfield.yaml): no geometry near the path fixes
+  // x, y or yaw; open_field, the same path, does see its vehicles within 35 m.
+  for (const char* name : {"airfield", "open_field"}) {
+    INFO(name);
+    Simulator sim(preset(name), clean_options(0.0, 2000));  // the scene's whole path
+    const Transform& T_I_L = sim.calibration().T_I_L;
+    SimChunk c;
+    int near_ground = 0, near_other = 0, far_other = 0;
+    while (sim.next(&c)) {
+      for (const LidarPoint& p : c.scan.points) {
+        const Transform T = sim.ground_truth_pose(p.t).T_W_I;
+        const Vector3d x_W = T.R * (T_I_L.R * p.p_L.cast<double>() + T_I_L.t) + T.t;
+        const bool ground = std::abs(x_W.z()) < 1e-3;
+        if (p.p_L.norm() < 35.0)
+          (ground ? near_ground : near_other)++;
+        else if (!ground)
+          ++far_other;
+      }
+    }
+    CHECK(near_ground > 10000);
+    if (std::string(name) == "airfield") {
+      CHECK(near_other == 0);
+      CHECK(far_other > 10);  // the far poles and vehicles are there to be seen
+    } else {
+      CHECK(near_other > 500);
+    }
   }
 }
 
