@@ -23,7 +23,7 @@ set(TRAIL_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/trail_odom)
 # NAME must be trail_<x>. Besides the target it defines the alias trail_odom::<x> (the name
 # an installed package exports, so in-tree and installed consumers link the same name) and
 # the install rules: the library joins the export set trail_odomTargets, and HEADERS
-# (default: every *.hpp next to the CMakeLists.txt) go to include/trail_odom/<folder>/,
+# (default: every *.hpp next to the CMakeLists.txt but *_impl.hpp) go to include/trail_odom/<folder>/,
 # <folder> being the CMakeLists.txt's directory relative to the project root.
 function(trail_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS;HEADERS" ${ARGN})
@@ -42,6 +42,9 @@ function(trail_add_library name)
 
   if(NOT ARG_HEADERS)
     file(GLOB ARG_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.hpp)
+    # *_impl.hpp are a library's internal headers (estimator_impl.hpp, program_impl.hpp):
+    # no installed header includes them.
+    list(FILTER ARG_HEADERS EXCLUDE REGEX "_impl\\.hpp$")
   endif()
   file(RELATIVE_PATH folder ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   install(TARGETS ${name} EXPORT trail_odomTargets
