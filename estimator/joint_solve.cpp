@@ -2,6 +2,7 @@
 // joint solve with plane re-association.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "estimator/estimator_impl.hpp"
 #include "estimator/factors.hpp"
@@ -42,6 +43,20 @@ std::vector<double> Estimator::Impl::doppler_scales(const frontend::Degeneracy& 
     diag->alpha_max = rw.alpha_max;
   }
   return dscale;
+}
+
+void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
+  const double ceiling = 1.0 / opt.sphericity_floor;
+  gamma_ceiling_windows = diag.gamma_applied >= ceiling * (1.0 - 1e-9) ? gamma_ceiling_windows + 1 : 0;
+  if (gamma_ceiling_warned || gamma_ceiling_windows < kGammaCeilingWindows) return;
+  gamma_ceiling_warned = true;
+  char buf[320];
+  std::snprintf(buf, sizeof buf,
+                "window %lld: gamma applied at its ceiling %.0f (sphericity below %g) for %d windows: the "
+                "scan's plane normals are nearly parallel (flat ground alone?); at this gain the Doppler "
+                "terms outweigh the gyro's yaw rate and yaw can drift (README, airfield); gamma_max caps it",
+                static_cast<long long>(diag.scan_id), ceiling, opt.sphericity_floor, gamma_ceiling_windows);
+  notes.push_back(buf);
 }
 
 // 7. Joint solve: IMU + Doppler + point-to-plane + bias + prior. Re-association after a
