@@ -103,7 +103,7 @@ struct Estimator::Impl {
   bool sign_check_done = false;
   bool doppler_sign_flipped_warned = false;
   int gate_miss_windows = 0;  ///< consecutive windows whose velocity gate rejected ~everything
-  int gamma_ceiling_windows = 0;  ///< consecutive windows with gamma applied at 1/sphericity_floor
+  int gamma_ceiling_windows = 0;  ///< consecutive windows with gamma applied >= 0.5 / sphericity_floor
   bool gamma_ceiling_warned = false;
   // Its own strapdown velocity from the standstill (v = 0) on the window's IMU-propagated
   // rotation: the estimate itself could follow a wrongly signed radar.
@@ -157,8 +157,8 @@ struct Estimator::Impl {
   /// scale per inlier (1 where the mode or the gate leaves w_R nominal) and their diagnostics.
   std::vector<double> doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
                                      frontend::Mode wmode, ScanDiagnostics* diag) const;
-  /// A note, once per run, when gamma has been applied at its ceiling 1/sphericity_floor
-  /// for kGammaCeilingWindows windows in a row: the scan's normals are nearly parallel
+  /// A note, once per run, when gamma has been applied near its ceiling 1/sphericity_floor
+  /// (at least half of it) for kGammaCeilingWindows windows in a row: the scan's normals are nearly parallel
   /// (flat ground alone), and at that gain the Doppler terms outweigh the gyro's yaw rate.
   void warn_gamma_ceiling(const ScanDiagnostics& diag);
   static constexpr int kGammaCeilingWindows = 20;

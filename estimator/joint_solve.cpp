@@ -46,13 +46,14 @@ std::vector<double> Estimator::Impl::doppler_scales(const frontend::Degeneracy& 
 }
 
 void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
+  // Near the ceiling: S within 2x of its floor (a flat ground's S wanders just above it).
   const double ceiling = 1.0 / opt.sphericity_floor;
-  gamma_ceiling_windows = diag.gamma_applied >= ceiling * (1.0 - 1e-9) ? gamma_ceiling_windows + 1 : 0;
+  gamma_ceiling_windows = diag.gamma_applied >= 0.5 * ceiling ? gamma_ceiling_windows + 1 : 0;
   if (gamma_ceiling_warned || gamma_ceiling_windows < kGammaCeilingWindows) return;
   gamma_ceiling_warned = true;
   char buf[320];
   std::snprintf(buf, sizeof buf,
-                "window %lld: gamma applied at its ceiling %.0f (sphericity below %g) for %d windows: the "
+                "window %lld: gamma applied near its ceiling %.0f (sphericity below 2 x %g) for %d windows: the "
                 "scan's plane normals are nearly parallel (flat ground alone?); at this gain the Doppler "
                 "terms outweigh the gyro's yaw rate and yaw can drift (README, airfield); gamma_max caps it",
                 static_cast<long long>(diag.scan_id), ceiling, opt.sphericity_floor, gamma_ceiling_windows);
