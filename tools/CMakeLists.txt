@@ -1,6 +1,6 @@
 # Sub-command sources; each cmd_<name>.cpp owns one sub-command.
 add_executable(trail_odom main.cpp cmd_jacobians.cpp cmd_simulate.cpp cmd_run.cpp
-                          cmd_eval.cpp cmd_demo.cpp cmd_bench_suite.cpp bench_suite_report.cpp run_support.cpp
+                          cmd_eval.cpp cmd_demo.cpp cmd_bench_suite.cpp bench_suite_report.cpp bench_suite_util.cpp run_support.cpp
                           cmd_convert.cpp)
 trail_configure_target(trail_odom)
 target_include_directories(trail_odom PRIVATE ${PROJECT_SOURCE_DIR})

@@ -48,7 +48,7 @@ struct SuiteArgs {
   std::string commit;  // source revision to print; default: git describe of the source tree
 };
 
-// Small helpers (bench_suite_report.cpp).
+// Small helpers (bench_suite_util.cpp).
 bool contains(const std::vector<std::string>& v, const std::string& s);
 std::string num(double v, int prec = 9);  ///< JSON number ("null" when not finite)
 std::string fixed(double v, int digits);
