@@ -148,6 +148,14 @@ struct Estimator::Impl {
     std::vector<Vector3d> x_assoc;  ///< where each point was last associated
     std::vector<Vector3d> x_W;      ///< the points in world on the current spline
   };
+  /// LiDAR preprocessing of the window's span [t_a, t_b) (range crop, voxel filter); the
+  /// result lives in `preprocessor` until its next run.
+  const std::vector<sensors::LidarPoint>& preprocess(const sensors::LidarScan& scan, double t_a, double t_b,
+                                                     ScanDiagnostics* diag);
+  /// The point-to-plane residual candidates: one per residual voxel, capped, in time order.
+  void select_residual_points(const std::vector<sensors::LidarPoint>& base, WindowLidar* L, ScanDiagnostics* diag);
+  /// Step 9: the preprocessed scan, deskewed on the solved spline, into the map.
+  void insert_scan_into_map(const std::vector<sensors::LidarPoint>& base, double t_a, double t_b);
   /// The LiDAR at t_b on the current spline: where the scan was seen from (the map's
   /// visibility gate; within ~0.1 m of each point's own sensor position at walking speed).
   Vector3d lidar_viewpoint(double t_b) const;

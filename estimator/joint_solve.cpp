@@ -1,25 +1,14 @@
 // Window steps 5-7 (DESIGN.md section 5): the Doppler weights from the diagnosis, and the
-// joint solve with plane re-association.
+// joint solve with plane re-association. The LiDAR helpers are in lidar_step.cpp.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
 #include "estimator/estimator_impl.hpp"
-#include "estimator/factors.hpp"
 
 namespace trail::estimator {
 
 using namespace detail;
-
-Vector3d Estimator::Impl::lidar_viewpoint(double t_b) const {
-  return traj->pos.position(t_b) + traj->rot.rotation(t_b) * T_I_L.t;
-}
-
-void Estimator::Impl::place_residual_points(double t_a, double t_b, WindowLidar* L) const {
-  const PoseTable poses(*traj, t_a, t_b);
-  L->x_W.resize(L->points.size());
-  for (std::size_t i = 0; i < L->points.size(); ++i) L->x_W[i] = poses.world(L->points[i].t, T_I_L, L->points[i].p_L);
-}
 
 std::vector<double> Estimator::Impl::doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
                                                     frontend::Mode wmode, ScanDiagnostics* diag) const {
@@ -133,24 +122,6 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
     if (r.converged() && r.iterations <= 1) break;
   }
   return out;
-}
-
-void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<PlanePoint>& points,
-                                           const std::vector<std::optional<frontend::PlaneMatch>>& matches,
-                                           const std::vector<std::size_t>& which) {
-  int seg_prev = -1;
-  std::vector<solver::BlockId> seg_blocks;
-  for (std::size_t i : which) {
-    const int s = traj->rot.segment(points[i].t).s;
-    if (s != seg_prev) {
-      spline_blocks(P, *traj, s, true, &seg_blocks);
-      seg_prev = s;
-    }
-    P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
-                                           matches[i]->q_W, &P.arena()),
-                   seg_blocks,
-                   solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
-  }
 }
 
 }  // namespace trail::estimator

@@ -1,5 +1,5 @@
 // One odometry window (DESIGN.md section 5, "Per window k"), steps 1-9 in order; steps 2 and
-// 5-7 are in radar_step.cpp and joint_solve.cpp.
+// 5-7 are in radar_step.cpp and joint_solve.cpp, the LiDAR helpers in lidar_step.cpp.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -455,37 +455,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   L.possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
   auto preprocess_scan = [&] {
-    if (!scan) return;
-    const auto t_pp = Clock::now();
-    frontend::PreprocessOptions po;
-    po.min_range_m = opt.min_range_m;
-    po.max_range_m = opt.max_range_m;
-    po.voxel_m = opt.map_voxel_m;
-    po.t_min = t_a;  // the window's half-open span
-    po.t_max = t_b;
-    const std::vector<sensors::LidarPoint>& base = preprocessor.run(scan->points, po);
-    base_ptr = &base;
-    diag.ms_preprocess = ms_since(t_pp);
-  };
-  // Residual selection needs only the preprocessed scan: it runs beside the normals.
-  auto select_residuals = [&] {
-    if (!scan) return;
-    const auto t_rs = Clock::now();
-    const std::vector<sensors::LidarPoint>& base = *base_ptr;
-    // One point per residual voxel, then capPoints' uniform stride.
-    const std::vector<std::size_t>& sel = residual_selector.select(base, opt.residual_voxel_m);
-    const std::size_t n_sel = sel.size();
-    const std::size_t n_res = frontend::capCount(n_sel, std::size_t(opt.max_plane_residuals));
-    L.points.reserve(n_res);
-    for (std::size_t i = 0; i < n_res; ++i) {
-      const auto& pt = base[sel[frontend::capIndex(i, n_sel, n_res)]];
-      L.points.push_back({pt.t, pt.p_L.cast<double>()});
-    }
-    // Time order: the residuals of one spline segment become consecutive, which the solver's
-    // assembly sums as one run.
-    std::stable_sort(L.points.begin(), L.points.end(),
-                     [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
-    diag.ms_preprocess += ms_since(t_rs);
+    if (scan) base_ptr = &preprocess(*scan, t_a, t_b, &diag);
   };
 
   // 3. RI initialisation: IMU + Doppler (nominal w_R) + prior.
@@ -519,7 +489,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // residual selection on the worker, beside the normals (the thread done first helps with
   // its parallel loop).
   auto select_and_associate = [&] {
-    select_residuals();
+    // Residual selection needs only the preprocessed scan: it runs beside the normals.
+    if (scan) select_residual_points(*base_ptr, &L, &diag);
     if (!L.possible) return;
     const auto t_as = Clock::now();
     place_residual_points(t_a, t_b, &L);
@@ -577,15 +548,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 9. Map update with the deskewed scan; then emit the pose at t_b.
   auto update_map = [&] {
     const auto t_map = Clock::now();
-    if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) {
-      // The map update set is the whole preprocessed scan (still in the preprocessor's buffer).
-      std::vector<Eigen::Vector3d>& pts_W = map_update_W;
-      pts_W.clear();
-      pts_W.reserve(base_ptr->size());
-      const PoseTable poses(*traj, t_a, t_b);
-      for (const auto& pt : *base_ptr) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
-      map.insert(pts_W, lidar_viewpoint(t_b));
-    }
+    if (scan && ok && (first || lidar_on || map.empty() || deg.valid)) insert_scan_into_map(*base_ptr, t_a, t_b);
     diag.ms_mapping = ms_since(t_map);
   };
   const double ms_before_marg = ms_since(t_opt);
