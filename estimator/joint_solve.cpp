@@ -40,7 +40,7 @@ void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
   gamma_ceiling_windows = diag.gamma_applied >= 0.5 * ceiling ? gamma_ceiling_windows + 1 : 0;
   if (gamma_ceiling_warned || gamma_ceiling_windows < kGammaCeilingWindows) return;
   gamma_ceiling_warned = true;
-  char buf[320];
+  char buf[448];  // the text is ~270 characters
   std::snprintf(buf, sizeof buf,
                 "window %lld: gamma applied near its ceiling %.0f (sphericity below 2 x %g) for %d windows: the "
                 "scan's plane normals are nearly parallel (flat ground alone?); at this gain the Doppler "
