@@ -29,6 +29,25 @@ std::string num(double v) {
   return os.str();
 }
 
+/// s as a JSON string literal: quotes, backslashes and control characters escaped.
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (c < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(c));
+      out += buf;
+    } else {
+      out += ch;
+    }
+  }
+  return out + "\"";
+}
+
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -132,6 +151,10 @@ std::string summary_json(const RunRecord& run, int indent) {
   os << pad << "  \"doppler_sign_agree\": " << run.counters.doppler_sign_agree << ",\n";
   os << pad << "  \"doppler_sign_flipped\": " << run.counters.doppler_sign_flipped << ",\n";
   os << pad << "  \"lidar_rejected\": " << run.counters.lidar_rejected << ",\n";
+  // The estimator's notes and warnings (start-up, Doppler sign, gamma at its ceiling, ...).
+  os << pad << "  \"notes\": [";
+  for (std::size_t i = 0; i < run.notes.size(); ++i) os << (i ? ", " : "") << json_string(run.notes[i]);
+  os << "],\n";
   auto times = [&](const char* name, const StageTimes& s, bool comma) {
     os << pad << "  \"" << name << "\": {\"ri_init\": " << num(s.ri_init)
        << ", \"reweight\": " << num(s.reweight) << ", \"optimisation\": " << num(s.optimisation)

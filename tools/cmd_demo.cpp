@@ -121,6 +121,8 @@ int demo(const DemoArgs& a) {
                 static_cast<long long>(run.counters.scans_failed));
     summary << estimator::summary_json(run, 4) << (i + 1 < ptrs.size() ? ",\n" : "\n");
   }
+  for (std::size_t i = 0; i < ptrs.size(); ++i)
+    for (const auto& n : runs[i].notes) std::cerr << "note (" << a.modes[i] << "): " << n << "\n";
   summary << "  ]\n}\n";
   summary.close();
   std::printf("path length %.1f m; outputs in %s\n", runs[0].metrics.path_length_m, a.out.c_str());

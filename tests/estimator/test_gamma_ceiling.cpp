@@ -1,5 +1,6 @@
 // gamma near its ceiling: on flat ground alone the scan's normals are parallel, S ~ 1e-3 and
-// gamma ~ 1000; the run says so once (README, airfield). Nothing changes in the estimate.
+// gamma ~ 1000; the run says so once (README, airfield), and summary.json lists the notes.
+// Nothing changes in the estimate.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -40,6 +41,8 @@ TEST_CASE("gamma ceiling: flat ground alone is noted once, only where gamma is a
     CHECK(count_notes(full.notes, kNote) == 1);
     CHECK(count_notes(res.get(Mode::kFixed).run.notes, kNote) == 0);
     CHECK(full.counters.scans_failed == 0);
+    // summary.json carries it
+    CHECK(trail::estimator::summary_json(full).find(kNote) != std::string::npos);
   }
   SECTION("airfield with gamma_max 10: capped, no note") {
     spec.scene = "airfield";
@@ -55,4 +58,13 @@ TEST_CASE("gamma ceiling: flat ground alone is noted once, only where gamma is a
     const auto res = trail::testing::run_modes(spec, {Mode::kFull});
     CHECK(count_notes(res.get(Mode::kFull).run.notes, kNote) == 0);
   }
+}
+
+TEST_CASE("summary.json lists the run's notes as escaped JSON strings", "[estimator][pipeline]") {
+  trail::estimator::RunRecord run;
+  CHECK(trail::estimator::summary_json(run).find("\"notes\": [],") != std::string::npos);
+  run.notes = {"plain", "a \"quoted\" back\\slash\nnew line"};
+  const std::string js = trail::estimator::summary_json(run);
+  CHECK(js.find("\"notes\": [\"plain\", \"a \\\"quoted\\\" back\\\\slash\\u000anew line\"],") !=
+        std::string::npos);
 }
