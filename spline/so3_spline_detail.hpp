@@ -47,6 +47,9 @@ void so3_eval(const Eigen::Matrix3d* c, const So3RelLog* rel, int s, double u, d
 /// d = Log(Q), th = |d| and the JrInv coefficient beta (see spline.cpp).
 Eigen::Vector3d log_rel(const Eigen::Matrix3d& Q, double* th, double* beta);
 
+/// JrInv(d) = B + hat(d)/2 and JlInv(d) = B - hat(d)/2, B = (1 - beta th^2) I + beta d d^T.
+void jr_jl_inv(const Eigen::Vector3d& d, double th, double beta, Eigen::Matrix3d* JrInv, Eigen::Matrix3d* JlInv);
+
 /// out[k] = G_R J_R[k] + G_w J_omega[k] for k = 0..3 (either G may be null).
 template <int M>
 void so3_contract(const So3Eval& e, const Eigen::Matrix<double, M, 3>* G_R,

@@ -184,6 +184,7 @@ void So3Spline::push_back(const Eigen::Matrix3d& R) {
     entry.R_a = cps_[cps_.size() - 2];
     entry.R_b = R;
     entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
+    detail::jr_jl_inv(entry.d, entry.th, entry.beta, &entry.JrInv, &entry.JlInv);
     rel_.push_back(entry);
   } else if (cps_.size() == 1) {
     rel_.assign(1, detail::So3RelLog{});  // rel_[0] is a placeholder
@@ -200,6 +201,7 @@ void So3Spline::update_cache(std::size_t first, std::size_t last) {
     entry.R_a = cps_[i - 1];
     entry.R_b = cps_[i];
     entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
+    detail::jr_jl_inv(entry.d, entry.th, entry.beta, &entry.JrInv, &entry.JlInv);
   }
 }
 
@@ -217,13 +219,22 @@ Eigen::Vector3d So3Spline::angular_velocity(double t, So3Jacobian* J) const {
 
 namespace detail {
 
+void jr_jl_inv(const Eigen::Vector3d& d, double th, double beta, Eigen::Matrix3d* JrInv, Eigen::Matrix3d* JlInv) {
+  Eigen::Matrix3d B = beta * (d * d.transpose());
+  B.diagonal().array() += 1.0 - beta * th * th;
+  const Eigen::Matrix3d Kh = 0.5 * hat3(d);
+  *JrInv = B + Kh;
+  *JlInv = B - Kh;
+}
+
 void so3_eval(const Eigen::Matrix3d* c, const So3RelLog* rel, int s, double u, double dt,
               bool need_rate, bool need_jac, So3Eval* e) {
   e->s = s;
   cumulative_basis(u, dt, &e->lambda, need_rate ? &e->dlambda : nullptr, nullptr);
   for (int j = 1; j <= 3; ++j) {
     double th, beta;
-    if (rel && rel[j].R_a == c[j - 1] && rel[j].R_b == c[j]) {
+    const bool cached = rel && rel[j].R_a == c[j - 1] && rel[j].R_b == c[j];
+    if (cached) {
       e->d[j] = rel[j].d;
       th = rel[j].th;
       beta = rel[j].beta;
@@ -234,11 +245,12 @@ void so3_eval(const Eigen::Matrix3d* c, const So3RelLog* rel, int s, double u, d
     exp_and_jr(lj * e->d[j], std::abs(lj) * th, &e->A[j], need_jac ? &e->M[j] : nullptr);
     if (need_jac) {
       e->M[j] *= lj;
-      Eigen::Matrix3d B = beta * (e->d[j] * e->d[j].transpose());
-      B.diagonal().array() += 1.0 - beta * th * th;
-      const Eigen::Matrix3d Kh = 0.5 * hat3(e->d[j]);
-      e->JrInv[j] = B + Kh;
-      e->JlInv[j] = B - Kh;
+      if (cached) {
+        e->JrInv[j] = rel[j].JrInv;
+        e->JlInv[j] = rel[j].JlInv;
+      } else {
+        jr_jl_inv(e->d[j], th, beta, &e->JrInv[j], &e->JlInv[j]);
+      }
     }
   }
   e->R = c[0] * e->A[1] * e->A[2] * e->A[3];

@@ -38,13 +38,16 @@ struct RdJacobian {
 
 namespace detail {
 /// Cached relative rotation of the control point pair (R_a, R_b) = (c_{i-1}, c_i):
-/// d = Log(R_a^T R_b), th = |d|, beta = the K^2 coefficient of JrInv(d). The copies of R_a and
-/// R_b let an evaluation check, bit for bit, that the entry still matches the control points.
+/// d = Log(R_a^T R_b), th = |d|, beta = the K^2 coefficient of JrInv(d), and JrInv(d),
+/// JlInv(d) themselves (they depend on the pair alone, not on the evaluation time). The copies
+/// of R_a and R_b let an evaluation check, bit for bit, that the entry still matches the
+/// control points.
 struct So3RelLog {
   Eigen::Matrix3d R_a = Eigen::Matrix3d::Zero();  ///< zero: never matches a rotation
   Eigen::Matrix3d R_b = Eigen::Matrix3d::Zero();
   Eigen::Vector3d d = Eigen::Vector3d::Zero();
   double th = 0.0, beta = 0.0;
+  Eigen::Matrix3d JrInv = Eigen::Matrix3d::Identity(), JlInv = Eigen::Matrix3d::Identity();
 };
 }  // namespace detail
 
