@@ -176,15 +176,22 @@ double So3Spline::t_max() const {
 bool So3Spline::contains(double t) const { return t >= t_min() && t < t_max(); }
 SegmentIndex So3Spline::segment(double t) const { return find_segment(t, t0_, dt_, cps_.size()); }
 
+namespace {
+/// Fills a cache entry for the pair (R_a, R_b).
+void set_rel(detail::So3RelLog* e, const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R_b) {
+  e->R_a = R_a;
+  e->R_b = R_b;
+  e->d = detail::log_rel(R_a.transpose() * R_b, &e->th, &e->beta);
+  detail::jr_jl_inv(e->d, e->th, e->beta, &e->JrInv, &e->JlInv);
+}
+}  // namespace
+
 void So3Spline::push_back(const Eigen::Matrix3d& R) {
   cps_.push_back(R);
   if (cps_.size() >= 2 && rel_.size() + 1 == cps_.size()) {
     // The cache was complete up to the previous point: extend it by the new pair.
     detail::So3RelLog entry;
-    entry.R_a = cps_[cps_.size() - 2];
-    entry.R_b = R;
-    entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
-    detail::jr_jl_inv(entry.d, entry.th, entry.beta, &entry.JrInv, &entry.JlInv);
+    set_rel(&entry, cps_[cps_.size() - 2], R);
     rel_.push_back(entry);
   } else if (cps_.size() == 1) {
     rel_.assign(1, detail::So3RelLog{});  // rel_[0] is a placeholder
@@ -198,10 +205,7 @@ void So3Spline::update_cache(std::size_t first, std::size_t last) {
   for (std::size_t i = std::max<std::size_t>(first, 1); i < std::min(last, cps_.size()); ++i) {
     detail::So3RelLog& entry = rel_[i];
     if (entry.R_a == cps_[i - 1] && entry.R_b == cps_[i]) continue;
-    entry.R_a = cps_[i - 1];
-    entry.R_b = cps_[i];
-    entry.d = detail::log_rel(entry.R_a.transpose() * entry.R_b, &entry.th, &entry.beta);
-    detail::jr_jl_inv(entry.d, entry.th, entry.beta, &entry.JrInv, &entry.JlInv);
+    set_rel(&entry, cps_[i - 1], cps_[i]);
   }
 }
 
