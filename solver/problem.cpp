@@ -116,7 +116,9 @@ void* ResidualArena::allocate(std::size_t size, std::size_t align) {
   std::size_t at = (used_ + align - 1) & ~(align - 1);
   if (chunks_.empty() || at + size > chunks_.back().size) {
     const std::size_t bytes = std::max(kArenaChunk, size);
-    chunks_.reserve(chunks_.size() + 1);  // the push below cannot throw and leak the chunk
+    // Room first, so that the push below cannot throw and leak the chunk (geometric growth:
+    // reserve(size + 1) would reallocate the list for every chunk).
+    if (chunks_.size() == chunks_.capacity()) chunks_.reserve(std::max<std::size_t>(8, 2 * chunks_.size()));
     auto* data = static_cast<unsigned char*>(::operator new(bytes, std::align_val_t{kArenaAlign}));
     chunks_.push_back({data, bytes});
     at = 0;
@@ -127,8 +129,9 @@ void* ResidualArena::allocate(std::size_t size, std::size_t align) {
 
 bool ResidualArena::owns(const void* p) const {
   const auto* b = static_cast<const unsigned char*>(p);
-  for (const Chunk& c : chunks_)
-    if (b >= c.data && b < c.data + c.size) return true;
+  // Newest chunk first: a residual is added right after it is made (one comparison).
+  for (auto c = chunks_.rbegin(); c != chunks_.rend(); ++c)
+    if (b >= c->data && b < c->data + c->size) return true;
   return false;
 }
 
