@@ -29,7 +29,18 @@ std::string num(double v) {
   return os.str();
 }
 
-/// s as a JSON string literal: quotes, backslashes and control characters escaped.
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * double(v.size() - 1);
+  const std::size_t i = std::size_t(std::floor(pos));
+  const std::size_t j = std::min(v.size() - 1, i + 1);
+  return v[i] + (pos - double(i)) * (v[j] - v[i]);
+}
+
+}  // namespace
+
 std::string json_string(const std::string& s) {
   std::string out = "\"";
   for (const char ch : s) {
@@ -47,17 +58,6 @@ std::string json_string(const std::string& s) {
   }
   return out + "\"";
 }
-
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const double pos = q * double(v.size() - 1);
-  const std::size_t i = std::size_t(std::floor(pos));
-  const std::size_t j = std::min(v.size() - 1, i + 1);
-  return v[i] + (pos - double(i)) * (v[j] - v[i]);
-}
-
-}  // namespace
 
 void feed_chunk(InputChunk& chunk, const std::vector<Estimator*>& estimators,
                 std::vector<std::vector<ScanResult>>* results, std::vector<std::string>* rejections) {

@@ -52,6 +52,9 @@ struct StageTimes {
 StageTimes median_stage_times(const std::vector<ScanResult>& results);
 StageTimes percentile_stage_times(const std::vector<ScanResult>& results, double q);
 
+/// s as a JSON string literal: quotes, backslashes and control characters escaped.
+std::string json_string(const std::string& s);
+
 /// summary.json object of one run (without the surrounding braces' trailing newline).
 std::string summary_json(const RunRecord& run, int indent = 0);
 

@@ -55,7 +55,7 @@ std::string fixed(double v, int digits);
 std::string sig3(double v);  ///< three significant digits (0.0531, 5.52, 123)
 std::string pct(double v);
 std::string k_label(double k);
-std::string json_str(const std::string& s);
+using estimator::json_string;  ///< JSON string literal (estimator/pipeline.hpp)
 double percentile(std::vector<double> v, double q);
 double mean(const std::vector<double>& v);
 std::string cpu_model();

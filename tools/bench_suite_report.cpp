@@ -161,7 +161,7 @@ void option_rows(std::ostream& md, std::ostream& js, const Results& R, const std
     for (const auto& c : cols) md << " " << ate_cell(R.agg(sc, c.label)) << " |";
     for (const auto& q : ratios) md << " " << fixed(R.agg(sc, q.numerator).ate / R.agg(sc, q.denominator).ate, 3) << " |";
     md << "\n";
-    js << "    {\"scene\": " << json_str(sc);
+    js << "    {\"scene\": " << json_string(sc);
     for (const auto& c : cols)
       if (!c.json_key.empty()) js << ", \"" << c.json_key << "\": " << num(R.agg(sc, c.label).ate);
     js << ", \"" << rte_key << "\": " << num(R.agg(sc, rte_label).rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
@@ -209,19 +209,19 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
         "RTE | k | full ATE | full RTE | full ATE % path |\n";
   md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   js << "{\n  \"suite\": \"trail-odom evaluation suite\",\n";
-  js << "  \"command\": " << json_str(command_line(a)) << ",\n";
+  js << "  \"command\": " << json_string(command_line(a)) << ",\n";
   js << "  \"quick\": " << (a.quick ? "true" : "false") << ",\n";
-  js << "  \"commit\": " << json_str(rev) << ",\n";
+  js << "  \"commit\": " << json_string(rev) << ",\n";
   js << "  \"all_completed\": " << (all_completed ? "true" : "false") << ",\n";
   js << "  \"wall_s\": " << num(wall_s) << ",\n";
-  js << "  \"machine\": {\"cpu\": " << json_str(cpu) << ", \"hardware_threads\": " << hw
+  js << "  \"machine\": {\"cpu\": " << json_string(cpu) << ", \"hardware_threads\": " << hw
      << ", \"solver_threads\": 1, \"jobs\": " << a.jobs << ", \"load_average_start\": "
      << num(load_start) << "},\n";
   js << "  \"config\": {\"seeds\": [" << seeds_s << "], \"scenes\": [";
-  for (std::size_t i = 0; i < scenes.size(); ++i) js << (i ? ", " : "") << json_str(scenes[i]);
+  for (std::size_t i = 0; i < scenes.size(); ++i) js << (i ? ", " : "") << json_string(scenes[i]);
   js << "], \"duration_s\": " << num(a.duration) << ", \"ks\": [" << ks_s << "], \"etas\": [";
   for (std::size_t i = 0; i < a.etas.size(); ++i) js << (i ? ", " : "") << num(a.etas[i]);
-  js << "], \"eta_scene\": " << json_str(a.eta_scene) << "},\n";
+  js << "], \"eta_scene\": " << json_string(a.eta_scene) << "},\n";
 
   js << "  \"accuracy\": [\n";
   for (std::size_t si = 0; si < scenes.size(); ++si) {
@@ -239,7 +239,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
          << ", \"rte_max_m_per_m\": " << num(g.rte_max) << ", \"seeds\": " << g.n
          << ", \"seeds_failed\": " << g.failed << "}";
     };
-    js << "    {\"scene\": " << json_str(s) << ", \"path_length_m\": " << num(full.path) << ", ";
+    js << "    {\"scene\": " << json_string(s) << ", \"path_length_m\": " << num(full.path) << ", ";
     agg_js("lio", lio);
     js << ", ";
     agg_js("fixed", fx);
@@ -271,7 +271,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     const bool c = contains(kConstrained, s), d = contains(kDegenerate, s);
     md << "| " << s << " | " << (c ? "constrained" : d ? "degenerate" : "—") << " | " << fixed(ra, 3)
        << " | " << fixed(rr, 3) << " |\n";
-    js << "    {\"scene\": " << json_str(s) << ", \"ate_ratio\": " << num(ra)
+    js << "    {\"scene\": " << json_string(s) << ", \"ate_ratio\": " << num(ra)
        << ", \"rte_ratio\": " << num(rr) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
     if (std::isfinite(ra)) ra_all.push_back(ra);
     if (std::isfinite(rr)) rr_all.push_back(rr);
@@ -304,7 +304,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   for (std::size_t si = 0; si < degen.size(); ++si) {
     const auto& s = degen[si];
     md << "| " << s;
-    js << "    {\"scene\": " << json_str(s);
+    js << "    {\"scene\": " << json_string(s);
     for (const auto& l : abl) {
       const Agg g = R.agg(s, l);
       md << " | " << sig3(g.ate) << mark(g) << " | " << sig3(g.rte);
@@ -356,7 +356,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
        << " |";
     for (long c : ha) md << " " << pct(c / n) << " |";
     md << "\n";
-    js << "    {\"scene\": " << json_str(s) << ", \"scans\": " << g.applied.size() << ", \"d0\": " << g.d0
+    js << "    {\"scene\": " << json_string(s) << ", \"scans\": " << g.applied.size() << ", \"d0\": " << g.d0
        << ", \"d1\": " << g.d1 << ", \"d2\": " << g.d2 << ", \"gate_on\": " << g.gate_on
        << ", \"gamma_applied_counts\": [";
     for (std::size_t b = 0; b < ha.size(); ++b) js << (b ? ", " : "") << ha[b];
@@ -370,7 +370,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   // ---- Table 4
   const bool have_eta = contains(scenes, a.eta_scene);
   md << "\n### Table 4 — eta sensitivity (`full` on " << a.eta_scene << ", mean over seeds)\n\n";
-  js << "  \"eta\": {\"scene\": " << json_str(a.eta_scene) << ", \"rows\": [\n";
+  js << "  \"eta\": {\"scene\": " << json_string(a.eta_scene) << ", \"rows\": [\n";
   if (have_eta) {
     md << "| eta | ATE [m] | RTE [m/m] | RTE max [m/m] |\n|---|---|---|---|\n";
     for (std::size_t i = 0; i < a.etas.size(); ++i) {
@@ -399,7 +399,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
       const Agg fx = R.agg(sc, "fixed"), full = R.agg(sc, "full"), cap = R.agg(sc, gl);
       md << "| " << sc << " | " << sig3(fx.ate) << mark(fx) << " | " << sig3(full.ate) << mark(full)
          << " | " << sig3(cap.ate) << mark(cap) << " |\n";
-      js << "    {\"scene\": " << json_str(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
+      js << "    {\"scene\": " << json_string(sc) << ", \"fixed_ate_m\": " << num(fx.ate)
          << ", \"full_ate_m\": " << num(full.ate) << ", \"capped_ate_m\": " << num(cap.ate)
          << ", \"capped_rte_m_per_m\": " << num(cap.rte) << "}" << (si + 1 < scenes.size() ? ",\n" : "\n");
     }
@@ -470,7 +470,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
         "points per scan; " << a.jobs << " sequence(s) in parallel, each feeding "
         "all its variants from one thread.\n\n";
   md << "| scene | scans | RI-init | reweight | optimisation | mapping | total |\n|---|---|---|---|---|---|---|\n";
-  js << "  \"runtime_ms\": {\"cpu\": " << json_str(cpu) << ", \"hardware_threads\": " << hw
+  js << "  \"runtime_ms\": {\"cpu\": " << json_string(cpu) << ", \"hardware_threads\": " << hw
      << ", \"solver_threads\": 1, \"scenes\": [\n";
   std::vector<std::string> rt_rows = scenes;
   rt_rows.push_back("");
@@ -483,7 +483,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     md << "| " << (s.empty() ? "**all**" : s) << " | " << st.total.size() << " | " << cell(st.ri_init)
        << " | " << cell(st.reweight) << " | " << cell(st.optimisation) << " | " << cell(st.mapping)
        << " | " << cell(st.total) << " |\n";
-    js << "    {\"scene\": " << json_str(s.empty() ? "all" : s) << ", \"scans\": " << st.total.size();
+    js << "    {\"scene\": " << json_string(s.empty() ? "all" : s) << ", \"scans\": " << st.total.size();
     auto stage_js = [&](const char* name, const std::vector<double>& v) {
       js << ", \"" << name << "\": {\"median\": " << num(percentile(v, 0.5)) << ", \"p99\": "
          << num(percentile(v, 0.99)) << "}";
@@ -523,8 +523,8 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
     const bool info = g.target.find("not a goal") != std::string::npos;
     md << "| " << g.what << " | " << g.value << " | " << g.target << " | "
        << (info ? "—" : met(g.met)) << " |\n";
-    js << "    {\"goal\": " << json_str(g.what) << ", \"value\": " << json_str(g.value)
-       << ", \"target\": " << json_str(g.target) << ", \"met\": "
+    js << "    {\"goal\": " << json_string(g.what) << ", \"value\": " << json_string(g.value)
+       << ", \"target\": " << json_string(g.target) << ", \"met\": "
        << (info ? "null" : g.met ? "true" : "false") << "}" << (i + 1 < goals.size() ? ",\n" : "\n");
   }
   js << "  ],\n";
@@ -534,20 +534,20 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   bool first = true;
   for (const auto& t : tasks) {
     if (!t.error.empty()) {
-      js << (first ? "" : ",\n") << "    {\"scene\": " << json_str(t.scene) << ", \"seed\": " << t.seed
-         << ", \"label\": \"simulation\", \"completed\": false, \"error\": " << json_str(t.error) << "}";
+      js << (first ? "" : ",\n") << "    {\"scene\": " << json_string(t.scene) << ", \"seed\": " << t.seed
+         << ", \"label\": \"simulation\", \"completed\": false, \"error\": " << json_string(t.error) << "}";
       first = false;
       continue;
     }
     for (const auto& r : t.runs) {
       js << (first ? "" : ",\n");
       first = false;
-      js << "    {\"scene\": " << json_str(t.scene) << ", \"seed\": " << t.seed << ", \"label\": "
-         << json_str(r.variant.label) << ", \"mode\": " << json_str(estimator::to_string(r.variant.mode))
+      js << "    {\"scene\": " << json_string(t.scene) << ", \"seed\": " << t.seed << ", \"label\": "
+         << json_string(r.variant.label) << ", \"mode\": " << json_string(estimator::to_string(r.variant.mode))
          << ", \"radar_weight_scale\": " << num(r.variant.k) << ", \"eta\": " << num(r.variant.eta)
          << ", \"completed\": " << (r.completed ? "true" : "false") << ", \"success\": "
-         << (r.success ? "true" : "false") << ", \"fail_reason\": " << json_str(r.fail_reason)
-         << ", \"error\": " << json_str(r.error) << ", \"scans_expected\": " << r.scans_expected
+         << (r.success ? "true" : "false") << ", \"fail_reason\": " << json_string(r.fail_reason)
+         << ", \"error\": " << json_string(r.error) << ", \"scans_expected\": " << r.scans_expected
          << ", \"scans_with_pose\": " << r.scans_with_pose << ", \"scans_lost\": " << r.scans_lost
          << ", \"scans_failed\": " << r.scans_failed << ", \"scans_degraded\": " << r.scans_degraded
          << ", \"path_length_m\": " << num(r.m.path_length_m) << ", \"ate_rmse_m\": "
@@ -561,7 +561,7 @@ void write_reports(const SuiteArgs& a, const std::vector<TaskResult>& tasks, dou
   js << "\n  ],\n  \"sequences\": [\n";
   for (std::size_t i = 0; i < tasks.size(); ++i) {
     const auto& t = tasks[i];
-    js << "    {\"scene\": " << json_str(t.scene) << ", \"seed\": " << t.seed << ", \"duration_s\": "
+    js << "    {\"scene\": " << json_string(t.scene) << ", \"seed\": " << t.seed << ", \"duration_s\": "
        << num(t.duration_s) << ", \"scans\": " << t.scans << ", \"variants\": " << t.runs.size()
        << ", \"wall_s\": " << num(t.wall_s) << ", \"simulation_s\": " << num(t.sim_s) << "}"
        << (i + 1 < tasks.size() ? ",\n" : "\n");

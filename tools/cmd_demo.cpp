@@ -97,7 +97,7 @@ int demo(const DemoArgs& a) {
   std::printf("%-8s %10s %8s %11s %12s %10s %8s %7s\n", "mode", "ATE [m]", "ATE %", "RTE [m/m]",
               "return [m]", "ms/scan", "p99 ms", "failed");
   std::ofstream summary(a.out + "/summary.json");
-  summary << "{\n  \"scene\": \"" << a.scene << "\",\n  \"seed\": " << a.seed
+  summary << "{\n  \"scene\": " << estimator::json_string(a.scene) << ",\n  \"seed\": " << a.seed
           << ",\n  \"runs\": [\n";
   for (std::size_t i = 0; i < ptrs.size(); ++i) {
     auto& run = runs[i];

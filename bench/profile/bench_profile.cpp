@@ -690,8 +690,8 @@ int main(int argc, char** argv) {
     o << "]";
     return o.str();
   };
-  js << "{\"label\": \"" << label << "\", \"quick\": " << (a.quick ? "true" : "false")
-     << ", \"cpu\": \"" << cpu << "\", \"hardware_threads\": " << hw
+  js << "{\"label\": " << trail::estimator::json_string(label) << ", \"quick\": " << (a.quick ? "true" : "false")
+     << ", \"cpu\": " << trail::estimator::json_string(cpu) << ", \"hardware_threads\": " << hw
      << ", \"estimator_threads\": " << a.threads << ", \"load_average_start\": "
      << num(load[0]) << ", \"wall_s\": " << num(wall) << ",\n  \"scaling\": {\"duration_s\": "
      << num(a.scaling_duration) << ", \"points\": " << scaling_js(pts_rows)
@@ -709,8 +709,9 @@ int main(int argc, char** argv) {
        << g_groups[g].n << ", \"per_window\": " << vec_stats(al.group_per_window[g]) << "}";
   js << "]}";
   if (!a.skip_memory) {
-    js << ",\n  \"memory\": {\"scene\": \"" << std::filesystem::path(a.memory_scene).filename().string()
-       << "\", \"duration_s\": " << num(mem.duration) << ", \"scans\": " << mem.scans
+    js << ",\n  \"memory\": {\"scene\": "
+       << trail::estimator::json_string(std::filesystem::path(a.memory_scene).filename().string())
+       << ", \"duration_s\": " << num(mem.duration) << ", \"scans\": " << mem.scans
        << ", \"path_m\": " << num(mem.path) << ", \"max_distance_from_start_m\": " << num(mem.max_dist)
        << ", \"peak_rss_mb\": " << num(mem.peak_rss) << ", \"rss_before_mb\": " << num(mem.rss_before)
        << ", \"ate_m\": " << num(mem.ate) << ", \"max_map_points\": " << mem.max_map_points
