@@ -514,9 +514,9 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // 5-6. LOS coverage and weights, computed once after RI initialisation.
   const auto t_w = Clock::now();
   const std::vector<double> dscale = doppler_scales(deg, dop, wmode, &diag);
-  warn_gamma_ceiling(diag);
   const double ms_pre_all = ms_since(t_pre);
   diag.ms_reweight = ms_rw_normals + ms_since(t_w);
+  warn_gamma_ceiling(diag);  // bookkeeping, not reweighting time
 
   // 7. Joint solve with plane re-association.
   const auto t_opt = Clock::now();
