@@ -15,507 +15,24 @@
 //               in time order as a live system would: data wait (until the IMU covers t_end)
 //               + compute (the add/process call that produced the pose)
 #include <CLI/CLI.hpp>
-#include <dlfcn.h>
-#include <execinfo.h>
-#include <link.h>
-#include <sys/resource.h>
-#include <unistd.h>
 
-#include <cxxabi.h>
-
-#include <algorithm>
-#include <cstring>
-#include <atomic>
 #include <chrono>
-#include <cmath>
-#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <iomanip>
 #include <iostream>
-#include <new>
 #include <sstream>
 #include <thread>
 
+#include "alloc_counter.hpp"
 #include "estimator/pipeline.hpp"
-#include "frontend/local_map.hpp"
-#include "sensors/simulator.hpp"
+#include "profile_runs.hpp"
 
-#ifndef TRAIL_PROFILE_DIR
-#define TRAIL_PROFILE_DIR "."
-#endif
-
-// ------------------------------------------------------------------------------------
-// Allocation counting. Counters are global (relaxed atomics); tracing (the call-stack test)
-// only runs while g_trace is set, and never re-enters itself.
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-}
-
-namespace {
-
-struct Range {
-  std::uintptr_t lo = 0, hi = 0;
-};
-
-// A group of functions (all overloads of a name); an allocation counts for the group when a
-// return address on its call stack lies inside one of them.
-struct Group {
-  const char* label;
-  const char* prefix;  // demangled name prefix, e.g. "trail::solver::Solver::solve("
-  Range ranges[8] = {};
-  int n = 0;
-  std::atomic<std::uint64_t> count{0};
-};
-
-Group g_groups[] = {
-    {"inside Solver::solve (evaluation, assembly, factorisation, solve)", "trail::solver::Solver::solve("},
-    {"inside solver::marginalize", "trail::solver::marginalize("},
-    {"inside LocalMap::associate", "trail::frontend::LocalMap::associate("},
-    {"inside LocalMap::insert", "trail::frontend::LocalMap::insert("},
-    {"inside frontend::preprocess", "trail::frontend::preprocess("},
-    {"inside frontend::estimateScanNormals", "trail::frontend::estimateScanNormals("},
-    {"inside estimator::make_*_factor (residual construction)", "trail::estimator::make_"},
-};
-constexpr int kSolveGroup = 0;
-
-std::atomic<std::uint64_t> g_new{0}, g_malloc{0}, g_bytes{0};
-std::atomic<bool> g_trace{false};
-thread_local bool t_in_hook = false;
-
-void trace_one() {
-  if (!g_trace.load(std::memory_order_relaxed) || t_in_hook) return;
-  t_in_hook = true;
-  void* frames[64];
-  const int n = backtrace(frames, 64);
-  for (auto& g : g_groups) {
-    bool hit = false;
-    for (int i = 0; i < n && !hit; ++i) {
-      const auto a = reinterpret_cast<std::uintptr_t>(frames[i]);
-      for (int r = 0; r < g.n && !hit; ++r) hit = a > g.ranges[r].lo && a <= g.ranges[r].hi;
-    }
-    if (hit) g.count.fetch_add(1, std::memory_order_relaxed);
-  }
-  t_in_hook = false;
-}
-
-void* counted_new(std::size_t n) {
-  g_new.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  void* p = __libc_malloc(n ? n : 1);
-  if (!p) throw std::bad_alloc();
-  return p;
-}
-
-void* counted_new_aligned(std::size_t n, std::size_t al) {
-  g_new.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  void* p = nullptr;
-  if (posix_memalign(&p, std::max(al, sizeof(void*)), n ? n : 1) != 0) throw std::bad_alloc();
-  return p;
-}
-
-// Finds the address ranges of every group's functions: names from `nm -D` of this executable
-// (its symbols are in the dynamic table: ENABLE_EXPORTS), addresses and sizes from dlsym +
-// dladdr1 (so the load address of a PIE is accounted for).
-void resolve_groups() {
-  char exe[4096] = {0};
-  const ssize_t len = readlink("/proc/self/exe", exe, sizeof exe - 1);
-  if (len <= 0) return;
-  exe[len] = 0;
-  const std::string cmd = std::string("nm -D --defined-only '") + exe + "' 2>/dev/null";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return;
-  char line[4096];
-  while (std::fgets(line, sizeof line, p)) {
-    char type = 0;
-    char name[4000];
-    unsigned long long addr = 0;
-    if (std::sscanf(line, "%llx %c %3999s", &addr, &type, name) != 3 || (type != 'T' && type != 't'))
-      continue;
-    int st = 0;
-    char* dem = abi::__cxa_demangle(name, nullptr, nullptr, &st);
-    if (st != 0 || !dem) continue;
-    for (auto& g : g_groups) {
-      if (std::strncmp(dem, g.prefix, std::strlen(g.prefix)) != 0 || g.n >= 8) continue;
-      void* f = dlsym(RTLD_DEFAULT, name);
-      Dl_info info;
-      void* extra = nullptr;
-      if (f && dladdr1(f, &info, &extra, RTLD_DL_SYMENT) && extra) {
-        const auto* sym = static_cast<const ElfW(Sym)*>(extra);
-        g.ranges[g.n].lo = reinterpret_cast<std::uintptr_t>(f);
-        g.ranges[g.n].hi = g.ranges[g.n].lo + sym->st_size;
-        ++g.n;
-      }
-    }
-    std::free(dem);
-  }
-  pclose(p);
-}
-
-}  // namespace
-
-extern "C" {
-void* malloc(std::size_t n) {
-  g_malloc.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  g_malloc.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(a * b, std::memory_order_relaxed);
-  trace_one();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  g_malloc.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  return __libc_realloc(p, n);
-}
-}
-
-void* operator new(std::size_t n) { return counted_new(n); }
-void* operator new[](std::size_t n) { return counted_new(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new(std::size_t n, std::align_val_t al) { return counted_new_aligned(n, std::size_t(al)); }
-void* operator new[](std::size_t n, std::align_val_t al) { return counted_new_aligned(n, std::size_t(al)); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
-// ------------------------------------------------------------------------------------
-
-namespace {
-
-using namespace trail;
+using namespace trail::bench;
 using Clock = std::chrono::steady_clock;
 
-struct Args {
-  std::string out = "out/suite/profile";
-  std::string scene = "tunnel";
-  std::string memory_scene = std::string(TRAIL_PROFILE_DIR) + "/long_tunnel.yaml";
-  double scaling_duration = 15.0;  // [s]
-  double memory_duration = 600.0;  // [s]
-  double stream_duration = 20.0;   // [s] allocations and latency
-  std::vector<int> points{1000, 2000, 5000, 10000, 20000};
-  bool quick = false, skip_memory = false;
-  std::uint64_t seed = 1;
-  int threads = estimator::Options{}.num_threads;  // the estimator's default
-};
-
-std::string num(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream os;
-  os << std::setprecision(6) << v;
-  return os.str();
-}
-std::string fx(double v, int d) {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", d, v);
-  return b;
-}
-double pctl(std::vector<double> v, double q) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const double pos = q * double(v.size() - 1);
-  const std::size_t i = std::size_t(std::floor(pos)), j = std::min(v.size() - 1, i + 1);
-  return v[i] + (pos - double(i)) * (v[j] - v[i]);
-}
-double rss_mb() {
-  std::ifstream f("/proc/self/status");
-  std::string k;
-  while (f >> k) {
-    if (k == "VmRSS:") {
-      double kb = 0;
-      f >> kb;
-      return kb / 1024.0;
-    }
-    f.ignore(1 << 20, '\n');
-  }
-  return std::nan("");
-}
-double peak_rss_mb() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return double(u.ru_maxrss) / 1024.0;
-}
-std::string cpu_model() {
-  std::ifstream f("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
-
-std::unique_ptr<sensors::Simulator> make_sim(const std::string& scene_name, std::uint64_t seed,
-                                             double duration, int points, double lidar_hz) {
-  sensors::Scene scene;
-  std::string err;
-  if (!sensors::load_scene(scene_name, &scene, &err)) throw std::runtime_error(err);
-  sensors::SimOptions so;
-  so.seed = seed;
-  so.duration_s = duration;
-  so.lidar_points_per_scan = points;
-  if (lidar_hz <= 0) return std::make_unique<sensors::Simulator>(scene, so);
-  sensors::SensorConfig cfg;
-  {
-    sensors::Simulator probe(scene, so);  // the scene's own sensor section, then the rate
-    cfg = probe.sensors();
-  }
-  cfg.lidar_rate_hz = lidar_hz;
-  return std::make_unique<sensors::Simulator>(scene, so, cfg);
-}
-
-estimator::InputChunk to_input(sensors::SimChunk& ch) {
-  estimator::InputChunk in;
-  in.imu = std::move(ch.imu);
-  in.radar = std::move(ch.radar);
-  in.has_scan = true;
-  in.scan = std::move(ch.scan);
-  return in;
-}
-
-// ---------------------------------------------------------------- scaling
-
-struct ScalingRow {
-  int points = 0;
-  double knot_dt = 0.02, window = 0.1;
-  long scans = 0;
-  double med_total = 0, p99_total = 0, med_opt = 0, med_map = 0, med_ri = 0, med_rw = 0;
-  double med_plane = 0, med_lidar_pts = 0, ate = 0;
-};
-
-ScalingRow run_scaling(const Args& a, int points, double knot_dt, double lidar_hz) {
-  auto sim = make_sim(a.scene, a.seed, a.scaling_duration, points, lidar_hz);
-  estimator::Options o;
-  o.knot_dt_s = knot_dt;
-  o.num_threads = a.threads;
-  estimator::Estimator est(o, sim->calibration());
-  std::vector<std::vector<estimator::ScanResult>> res;
-  sensors::SimChunk ch;
-  while (sim->next(&ch)) {
-    auto in = to_input(ch);
-    estimator::feed_chunk(in, {&est}, &res);
-  }
-  for (auto& r : est.finish()) res[0].push_back(std::move(r));
-  ScalingRow row;
-  row.points = points > 0 ? points : 20000;
-  row.knot_dt = knot_dt;
-  row.window = 1.0 / (lidar_hz > 0 ? lidar_hz : 10.0);
-  std::vector<double> tot, opt, map, ri, rw, pl, lp;
-  for (const auto& r : res[0]) {
-    if (!r.has_pose || r.diag.status == "startup") continue;
-    tot.push_back(r.diag.ms_total);
-    opt.push_back(r.diag.ms_optimisation);
-    map.push_back(r.diag.ms_mapping);
-    ri.push_back(r.diag.ms_ri_init);
-    rw.push_back(r.diag.ms_reweight);
-    pl.push_back(r.diag.plane_matches);
-    lp.push_back(r.diag.lidar_points);
-  }
-  row.scans = long(tot.size());
-  row.med_total = pctl(tot, 0.5);
-  row.p99_total = pctl(tot, 0.99);
-  row.med_opt = pctl(opt, 0.5);
-  row.med_map = pctl(map, 0.5);
-  row.med_ri = pctl(ri, 0.5);
-  row.med_rw = pctl(rw, 0.5);
-  row.med_plane = pctl(pl, 0.5);
-  row.med_lidar_pts = pctl(lp, 0.5);
-  const auto m = estimator::evaluate_trajectory(sim->ground_truth(200.0), estimator::result_poses(res[0]));
-  row.ate = m.ok ? m.ate_rmse_m : std::nan("");
-  return row;
-}
-
-// ---------------------------------------------------------------- memory
-
-struct MemSample {
-  double t = 0, rss = 0, path = 0, dist = 0;
-  std::size_t map_points = 0, map_cells = 0;
-};
-
-struct MemResult {
-  double duration = 0, peak_rss = 0, rss_before = 0, ate = std::nan(""), path = 0, max_dist = 0;
-  std::size_t max_map_points = 0, max_map_cells = 0;
-  long scans = 0;
-  std::vector<MemSample> samples;
-};
-
-MemResult run_memory(const Args& a) {
-  MemResult m;
-  m.rss_before = rss_mb();
-  auto sim = make_sim(a.memory_scene, a.seed, a.memory_duration, 0, 0);
-  m.duration = sim->duration();
-  estimator::Options o;
-  o.num_threads = a.threads;
-  estimator::Estimator est(o, sim->calibration());
-  // A shadow of the estimator's local map with its options, fed the ground-truth-posed scans,
-  // so that the map's own size is visible (the estimator does not expose its map).
-  frontend::LocalMapOptions mo;
-  mo.radius_m = o.map_radius_m;
-  mo.min_point_spacing_m = o.map_voxel_m;
-  frontend::LocalMap shadow(mo);
-  const auto& T_I_L = sim->calibration().T_I_L;
-  std::vector<sensors::StampedPose> poses;
-  std::vector<std::vector<estimator::ScanResult>> res;
-  sensors::SimChunk ch;
-  const Eigen::Vector3d p0 = sim->ground_truth_pose(0.0).T_W_I.t;
-  Eigen::Vector3d p_prev = p0;
-  double path = 0, next_sample = 0;
-  std::vector<Eigen::Vector3d> pts_W;
-  estimator::Progress bar("memory", long(sim->num_chunks()), true);
-  long k = 0;
-  while (sim->next(&ch)) {
-    const double tm = 0.5 * (ch.t_begin + ch.t_end);
-    const auto T = sim->ground_truth_pose(tm).T_W_I;
-    pts_W.clear();
-    for (const auto& p : ch.scan.points) {
-      const double r = double(p.p_L.norm());
-      if (r < o.min_range_m || r > o.max_range_m) continue;
-      pts_W.push_back(T.R * (T_I_L.R * p.p_L.cast<double>() + T_I_L.t) + T.t);
-    }
-    shadow.insert(pts_W, T.t);
-    path += (T.t - p_prev).norm();
-    p_prev = T.t;
-    auto in = to_input(ch);
-    res.clear();
-    estimator::feed_chunk(in, {&est}, &res);
-    for (const auto& p : estimator::result_poses(res[0])) poses.push_back(p);
-    m.max_map_points = std::max(m.max_map_points, shadow.size());
-    m.max_map_cells = std::max(m.max_map_cells, shadow.numCells());
-    m.max_dist = std::max(m.max_dist, (T.t - p0).norm());
-    if (tm >= next_sample) {
-      m.samples.push_back({tm, rss_mb(), path, (T.t - p0).norm(), shadow.size(), shadow.numCells()});
-      next_sample += 10.0;
-    }
-    bar.update(++k);
-  }
-  bar.finish();
-  for (const auto& p : estimator::result_poses(est.finish())) poses.push_back(p);
-  m.scans = k;
-  m.path = path;
-  m.peak_rss = peak_rss_mb();
-  m.samples.push_back({m.duration, rss_mb(), path, (p_prev - p0).norm(), shadow.size(), shadow.numCells()});
-  const auto met = estimator::evaluate_trajectory(sim->ground_truth(200.0), poses);
-  if (met.ok) m.ate = met.ate_rmse_m;
-  return m;
-}
-
-// ---------------------------------------------------------------- event-by-event stream
-
-struct StreamResult {
-  long windows = 0;
-  // allocations per steady-state window
-  std::vector<double> new_per_window, malloc_per_window, bytes_per_window, period_total;
-  std::vector<std::vector<double>> group_per_window;  // per g_groups entry
-  bool solve_found = false;
-  // latency [ms]
-  std::vector<double> compute_ms, e2e_ms;
-  double imu_period_ms = 0;
-};
-
-// Feeds every measurement separately in time order (scans at t_end) and calls process() after
-// each, as a live system would. With count set, counts allocations instead of timing.
-StreamResult run_stream(const Args& a, bool count) {
-  StreamResult s;
-  auto sim = make_sim(a.scene, a.seed, a.stream_duration, 0, 0);
-  estimator::Options o;
-  o.num_threads = a.threads;
-  estimator::Estimator est(o, sim->calibration());
-  s.imu_period_ms = 1000.0 / sim->calibration().imu_rate_hz;
-  if (count) {
-    resolve_groups();
-    s.solve_found = g_groups[kSolveGroup].n > 0;
-    s.group_per_window.resize(std::size(g_groups));
-    void* warm[4];
-    backtrace(warm, 4);  // loads the unwinder before counting starts
-  }
-  struct Ev {
-    double t;
-    int kind;
-    std::size_t i;
-  };
-  sensors::SimChunk ch;
-  long windows_seen = 0;
-  std::uint64_t period_start = g_new + g_malloc;
-  const long skip = 30;  // windows after the first pose before "steady state"
-  while (sim->next(&ch)) {
-    std::vector<Ev> ev;
-    for (std::size_t i = 0; i < ch.imu.size(); ++i) ev.push_back({ch.imu[i].t, 0, i});
-    for (std::size_t i = 0; i < ch.radar.size(); ++i) ev.push_back({ch.radar[i].t, 1, i});
-    ev.push_back({ch.scan.t_end, 2, 0});
-    std::stable_sort(ev.begin(), ev.end(), [](const Ev& x, const Ev& y) {
-      return x.t < y.t || (x.t == y.t && x.kind < y.kind);
-    });
-    for (const auto& e : ev) {
-      const std::uint64_t n0 = g_new, m0 = g_malloc, b0 = g_bytes;
-      std::uint64_t c0[std::size(g_groups)];
-      for (std::size_t g = 0; g < std::size(g_groups); ++g) c0[g] = g_groups[g].count;
-      if (count && windows_seen >= skip) g_trace = true;
-      const auto t0 = Clock::now();
-      if (e.kind == 0) est.add_imu(ch.imu[e.i]);
-      else if (e.kind == 1) est.add_radar(std::move(ch.radar[e.i]));
-      else est.add_lidar(std::move(ch.scan));
-      auto out = est.process();
-      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-      g_trace = false;
-      const std::uint64_t n1 = g_new, m1 = g_malloc, b1 = g_bytes;
-      for (const auto& r : out) {
-        if (!r.has_pose || r.diag.status == "startup") continue;
-        ++windows_seen;
-        if (windows_seen <= skip) continue;
-        ++s.windows;
-        if (count) {
-          s.new_per_window.push_back(double(n1 - n0));
-          s.malloc_per_window.push_back(double(m1 - m0));
-          s.bytes_per_window.push_back(double(b1 - b0));
-          for (std::size_t g = 0; g < std::size(g_groups); ++g)
-            s.group_per_window[g].push_back(double(g_groups[g].count - c0[g]));
-          const std::uint64_t now = g_new + g_malloc;
-          s.period_total.push_back(double(now - period_start));
-          period_start = now;
-        } else {
-          s.compute_ms.push_back(ms);
-          s.e2e_ms.push_back(ms + 1000.0 * std::max(0.0, e.t - r.t));
-        }
-      }
-      if (count && out.empty() && windows_seen < skip) period_start = g_new + g_malloc;
-    }
-  }
-  return s;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
-  Args a;
+  ProfileArgs a;
   CLI::App app{"trail_bench_profile - scaling, memory, allocations and latency of the estimator"};
   app.add_option("--out", a.out, "output directory")->capture_default_str();
   app.add_option("--scene", a.scene, "scene of the scaling, allocation and latency parts")->capture_default_str();
@@ -619,7 +136,7 @@ int main(int argc, char** argv) {
   arow("malloc / calloc / realloc (same call)", al.malloc_per_window);
   arow("bytes requested (same call)", al.bytes_per_window);
   for (std::size_t g = 0; g < al.group_per_window.size(); ++g)
-    arow(g_groups[g].label, al.group_per_window[g]);
+    arow(alloc_groups()[g].label, al.group_per_window[g]);
   arow("all allocations per scan period (input buffering included)", al.period_total);
   const std::vector<double> none;
   const auto& in_solve = al.group_per_window.empty() ? none : al.group_per_window[kSolveGroup];
@@ -629,7 +146,7 @@ int main(int argc, char** argv) {
      << ".\n";
 
   if (!a.skip_memory) {
-    const estimator::Options o;
+    const trail::estimator::Options o;
     md << "\n#### Memory over a long sequence (`" << std::filesystem::path(a.memory_scene).filename().string()
        << "`, " << fx(mem.duration, 0) << " s, " << mem.scans << " scans, path " << fx(mem.path, 0)
        << " m, up to " << fx(mem.max_dist, 0) << " m from the start)\n\n";
@@ -705,8 +222,8 @@ int main(int argc, char** argv) {
      << vec_stats(al.bytes_per_window) << ", \"per_scan_period\": " << vec_stats(al.period_total)
      << ", \"inside\": [";
   for (std::size_t g = 0; g < al.group_per_window.size(); ++g)
-    js << (g ? ", " : "") << "{\"function\": \"" << g_groups[g].prefix << "\", \"resolved\": "
-       << g_groups[g].n << ", \"per_window\": " << vec_stats(al.group_per_window[g]) << "}";
+    js << (g ? ", " : "") << "{\"function\": \"" << alloc_groups()[g].prefix << "\", \"resolved\": "
+       << alloc_groups()[g].n << ", \"per_window\": " << vec_stats(al.group_per_window[g]) << "}";
   js << "]}";
   if (!a.skip_memory) {
     js << ",\n  \"memory\": {\"scene\": "
@@ -730,3 +247,4 @@ int main(int argc, char** argv) {
   std::cerr << "profile: done in " << fx(wall / 60.0, 1) << " min; wrote " << a.out << "/profile.{md,json}\n";
   return 0;
 }
+
