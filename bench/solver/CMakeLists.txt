@@ -1,5 +1,5 @@
 # trail_bench_solver: window solve vs Ceres, dense vs CHOLMOD, long batches (bench/README.md).
-add_executable(trail_bench_solver bench_solver.cpp)
+add_executable(trail_bench_solver bench_solver.cpp window_scenario.cpp ceres_window.cpp)
 trail_configure_target(trail_bench_solver)
 target_link_libraries(trail_bench_solver PRIVATE trail_solver trail_spline)
 find_package(Ceres QUIET)
