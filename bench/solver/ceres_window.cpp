@@ -11,7 +11,6 @@ namespace {
 
 namespace sp = trail::spline;
 namespace so3 = trail::so3;
-const Eigen::Vector3d kGravity(0, 0, -9.81);
 
 template <class T> using M3 = Eigen::Matrix<T, 3, 3>;
 template <class T> using V3 = Eigen::Matrix<T, 3, 1>;

@@ -12,10 +12,6 @@ namespace sp = trail::spline;
 namespace so3 = trail::so3;
 using namespace trail::solver;
 
-namespace {
-const Eigen::Vector3d kGravity(0, 0, -9.81);
-}  // namespace
-
 Scenario make_scenario(int num_cps, int n_plane, int n_imu, int n_dop, unsigned seed) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> N(0, 1);

@@ -17,6 +17,7 @@ inline double ms_since(Clock::time_point t0) {
 }
 
 inline constexpr double kDt = 0.02;  ///< [s] knot spacing
+inline const Eigen::Vector3d kGravity(0, 0, -9.81);  ///< [m/s^2] in the world frame
 // Nominal sigmas (DESIGN.md section 4 style): plane 2 cm, Doppler 5 cm/s, IMU per sample.
 inline constexpr double kSigmaPlane = 0.02, kSigmaDoppler = 0.05, kSigmaGyro = 0.01, kSigmaAcc = 0.1;
 
