@@ -6,7 +6,14 @@ add_test(NAME suite:bench_suite_quick
     -DTRAIL_ODOM=$<TARGET_FILE:trail_odom>
     -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_suite_quick
     -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_suite_smoke.cmake)
-set_tests_properties(suite:bench_suite_quick PROPERTIES TIMEOUT 420 LABELS "suite;smoke")
+# Release: ~25 s at -j2. Under the sanitizers (scripts/test-sanitize.sh) its 92 estimator runs
+# take ~15 min, so the limit grows with them.
+if(TRAIL_SANITIZE)
+  set(trail_suite_smoke_timeout 2400)
+else()
+  set(trail_suite_smoke_timeout 420)
+endif()
+set_tests_properties(suite:bench_suite_quick PROPERTIES TIMEOUT ${trail_suite_smoke_timeout} LABELS "suite;smoke")
 
 # The config/*.yaml presets load through run's loaders (tools/run_support.cpp built in).
 trail_add_test(test_presets SOURCES test_presets.cpp ${PROJECT_SOURCE_DIR}/tools/run_support.cpp
