@@ -1,5 +1,7 @@
 #include "alloc_counter.hpp"
 
+#include "support/alloc_hooks.hpp"
+
 #include <dlfcn.h>
 #include <execinfo.h>
 #include <link.h>
@@ -15,12 +17,6 @@
 #include <new>
 #include <string>
 
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-}
-
 namespace trail::bench {
 namespace {
 
@@ -34,13 +30,8 @@ AllocGroup g_groups[] = {
     {"inside estimator::make_*_factor (residual construction)", "trail::estimator::make_"},
 };
 
-std::atomic<std::uint64_t> g_new{0}, g_malloc{0}, g_bytes{0};
-std::atomic<bool> g_trace{false};
-thread_local bool t_in_hook = false;  // the backtrace itself may allocate
-
-void trace_one() {
-  if (!g_trace.load(std::memory_order_relaxed) || t_in_hook) return;
-  t_in_hook = true;
+// The tracer: counts the allocation for every group whose functions are on its call stack.
+void trace_groups(std::size_t) {
   void* frames[64];
   const int n = backtrace(frames, 64);
   for (auto& g : g_groups) {
@@ -51,31 +42,6 @@ void trace_one() {
     }
     if (hit) g.count.fetch_add(1, std::memory_order_relaxed);
   }
-  t_in_hook = false;
-}
-
-void count_malloc(std::size_t bytes) {
-  g_malloc.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(bytes, std::memory_order_relaxed);
-  trace_one();
-}
-
-void* counted_new(std::size_t n) {
-  g_new.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  void* p = __libc_malloc(n ? n : 1);
-  if (!p) throw std::bad_alloc();
-  return p;
-}
-
-void* counted_new_aligned(std::size_t n, std::size_t al) {
-  g_new.fetch_add(1, std::memory_order_relaxed);
-  g_bytes.fetch_add(n, std::memory_order_relaxed);
-  trace_one();
-  void* p = nullptr;
-  if (posix_memalign(&p, std::max(al, sizeof(void*)), n ? n : 1) != 0) throw std::bad_alloc();
-  return p;
 }
 
 }  // namespace
@@ -83,13 +49,15 @@ void* counted_new_aligned(std::size_t n, std::size_t al) {
 AllocGroup* alloc_groups() { return g_groups; }
 std::size_t num_alloc_groups() { return std::size(g_groups); }
 
-AllocTotals alloc_totals() { return {g_new.load(), g_malloc.load(), g_bytes.load()}; }
+AllocTotals alloc_totals() {
+  const alloc_hooks::Totals t = alloc_hooks::totals();
+  return {t.news, t.mallocs, t.bytes};
+}
 
-void set_alloc_tracing(bool on) { g_trace.store(on, std::memory_order_relaxed); }
+void set_alloc_tracing(bool on) { alloc_hooks::set_tracer(on ? trace_groups : nullptr); }
 
 void resolve_alloc_groups() {
-  void* warm[4];
-  backtrace(warm, 4);  // loads the unwinder before counting starts
+  alloc_hooks::warm_up_backtrace();
   char exe[4096] = {0};
   const ssize_t len = readlink("/proc/self/exe", exe, sizeof exe - 1);
   if (len <= 0) return;
@@ -125,49 +93,3 @@ void resolve_alloc_groups() {
 }
 
 }  // namespace trail::bench
-
-using trail::bench::count_malloc;
-using trail::bench::counted_new;
-using trail::bench::counted_new_aligned;
-
-extern "C" {
-void* malloc(std::size_t n) {
-  count_malloc(n);
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  count_malloc(a * b);
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  count_malloc(n);
-  return __libc_realloc(p, n);
-}
-}
-
-void* operator new(std::size_t n) { return counted_new(n); }
-void* operator new[](std::size_t n) { return counted_new(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new(std::size_t n, std::align_val_t al) { return counted_new_aligned(n, std::size_t(al)); }
-void* operator new[](std::size_t n, std::align_val_t al) { return counted_new_aligned(n, std::size_t(al)); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }

@@ -1,9 +1,9 @@
 #pragma once
-// Heap-allocation counting for trail_bench_profile. Linking alloc_counter.cpp replaces the
-// global operator new/delete and interposes malloc/calloc/realloc (Eigen allocates with
-// malloc) for the whole executable; counters are relaxed atomics. While tracing is on, each
-// allocation also walks its call stack and counts for every group of functions it passes
-// through (needs the executable's symbols in the dynamic table: ENABLE_EXPORTS).
+// Heap-allocation counting for trail_bench_profile over tests/support/alloc_hooks (which
+// interposes the malloc family and replaces operator new for the whole executable). While
+// tracing is on, each allocation also walks its call stack and counts for every group of
+// functions it passes through (needs the executable's symbols in the dynamic table:
+// ENABLE_EXPORTS).
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -30,7 +30,7 @@ constexpr std::size_t kSolveGroup = 0;
 
 struct AllocTotals {
   std::uint64_t news = 0;     ///< operator new calls
-  std::uint64_t mallocs = 0;  ///< malloc / calloc / realloc calls
+  std::uint64_t mallocs = 0;  ///< malloc-family calls (malloc, calloc, realloc, the aligned ones)
   std::uint64_t bytes = 0;    ///< bytes requested by either
 };
 AllocTotals alloc_totals();

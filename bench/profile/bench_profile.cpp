@@ -7,8 +7,8 @@
 //   memory      peak RSS over a long sequence (default 10 min on bench/profile/long_tunnel.yaml,
 //               a 320 m tunnel walked out and back), RSS and local-map size over time
 //   allocations heap allocations per steady-state window, counted by a replacement global
-//               operator new and by interposing malloc/calloc/realloc (Eigen allocates with
-//               malloc), and the share made inside trail::solver::Solver::solve (found by
+//               operator new and by interposing the malloc family (tests/support/alloc_hooks;
+//               Eigen allocates with malloc), and the share made inside trail::solver::Solver::solve (found by
 //               walking the call stack of each allocation against that function's address
 //               range; needs ENABLE_EXPORTS)
 //   latency     time from a scan's last point to its pose when measurements are fed one by one
@@ -122,8 +122,8 @@ int main(int argc, char** argv) {
      << fx(lat.imu_period_ms, 1) << " ms, so the data wait is at most that.\n";
 
   md << "\n#### Heap allocations per steady-state window (" << al.windows << " windows)\n\n";
-  md << "Counted by a replacement global operator new and by interposed malloc/calloc/realloc "
-        "(Eigen allocates through malloc); `inside Solver::solve` = allocations whose call stack "
+  md << "Counted by a replacement global operator new and by the interposed malloc family "
+        "(Eigen allocates through malloc; tests/support/alloc_hooks); `inside Solver::solve` = allocations whose call stack "
         "passes through `trail::solver::Solver::solve`"
      << (al.solve_found ? "" : " (**symbol not found: not isolated**)")
      << ", likewise for the other functions (nested calls count in each enclosing row).\n\n";
@@ -133,7 +133,7 @@ int main(int argc, char** argv) {
        << fx(v.empty() ? std::nan("") : *std::max_element(v.begin(), v.end()), d) << " |\n";
   };
   arow("operator new (the window's process() call)", al.new_per_window);
-  arow("malloc / calloc / realloc (same call)", al.malloc_per_window);
+  arow("malloc family: malloc, calloc, realloc, the aligned ones (same call)", al.malloc_per_window);
   arow("bytes requested (same call)", al.bytes_per_window);
   for (std::size_t g = 0; g < al.group_per_window.size(); ++g)
     arow(alloc_groups()[g].label, al.group_per_window[g]);

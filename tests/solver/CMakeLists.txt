@@ -5,6 +5,6 @@ trail_add_test(test_solver
 # the sanitizers' own allocator forbids: not built with TRAIL_SANITIZE.
 if(NOT TRAIL_SANITIZE)
   trail_add_test(test_solver_alloc
-    SOURCES test_solver_alloc.cpp alloc_hooks.cpp
+    SOURCES test_solver_alloc.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_hooks.cpp
     LIBS trail_solver trail_spline)
 endif()

@@ -4,25 +4,62 @@
 // task memory from libtbbmalloc, which the counter cannot see). CHOLMOD's supernodal path
 // (large, dense-ish problems) still allocates inside BLAS/LAPACK and OpenMP: see the
 // "[.digest]" large-problem case, which prints the count. What the counter sees:
-// alloc_hooks.hpp.
+// tests/support/alloc_hooks.hpp.
+//
+// TRAIL_ALLOC_TRACE=1 prints the call stack of every allocation counted inside a test
+// (addresses as module(+offset): resolve with addr2line -f -C -e <module> <offset>).
 #include <catch2/catch.hpp>
+
+#include <execinfo.h>
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 
-#include "alloc_hooks.hpp"
 #include "solver/solver.hpp"
 #include "spline/so3.hpp"
+#include "support/alloc_hooks.hpp"
 #include "test_residuals.hpp"
 
 using namespace trail::solver;
 using trail::so3::Exp;
 using trail::so3::hat;
-using trail::testing::AllocCount;
-using trail::testing::count_allocations;
 
 namespace {
+
+struct AllocCount {
+  long mallocs = 0;  ///< every allocation, operator new included
+  long news = 0;     ///< of which through operator new
+};
+
+void print_allocation(std::size_t size) {
+  void* frames[24];
+  const int n = backtrace(frames, 24);
+  char line[64];
+  const int len = std::snprintf(line, sizeof line, "--- allocation of %zu bytes\n", size);
+  if (len > 0) (void)!fwrite(line, 1, static_cast<std::size_t>(len), stderr);
+  backtrace_symbols_fd(frames, n, 2);
+}
+
+// Read before any counting, with the unwinder loaded (its first use allocates).
+const bool g_trace = [] {
+  const char* e = std::getenv("TRAIL_ALLOC_TRACE");
+  trail::alloc_hooks::warm_up_backtrace();
+  return e && *e && *e != '0';
+}();
+
+/// Counts the allocations of f() on every thread.
+template <class F>
+AllocCount count_allocations(F&& f) {
+  namespace ah = trail::alloc_hooks;
+  const ah::Totals before = ah::totals();
+  if (g_trace) ah::set_tracer(print_allocation);
+  f();
+  ah::set_tracer(nullptr);
+  const ah::Totals after = ah::totals();
+  return {long(after.all() - before.all()), long(after.news - before.news)};
+}
 
 // A spline-window-like problem: rotation and position knots, three bias-like vectors.
 constexpr int kKnots = 11;
