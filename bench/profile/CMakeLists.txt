@@ -1,6 +1,7 @@
 # trail_bench_profile: scaling, memory, allocations and latency of the estimator (the profile
 # half of the evaluation suite; its output is included by `trail_odom bench-suite`).
 add_executable(trail_bench_profile bench_profile.cpp profile_runs.cpp alloc_counter.cpp
+               ${PROJECT_SOURCE_DIR}/tools/bench_suite_util.cpp
                ${PROJECT_SOURCE_DIR}/tests/support/alloc_hooks.cpp)
 target_include_directories(trail_bench_profile PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 trail_configure_target(trail_bench_profile)

@@ -6,9 +6,11 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "estimator/options.hpp"
+#include "tools/bench_suite.hpp"
 
 #ifndef TRAIL_PROFILE_DIR
 #define TRAIL_PROFILE_DIR "."
@@ -72,11 +74,11 @@ struct StreamResult {
 /// after each, as a live system would. With count set, counts allocations instead of timing.
 StreamResult run_stream(const ProfileArgs& a, bool count);
 
-// Formatting and process statistics.
-std::string num(double v);        ///< JSON number, "null" when not finite
-std::string fx(double v, int d);  ///< fixed with d decimals, "n/a" when not finite
-double pctl(std::vector<double> v, double q);  ///< linear-interpolated quantile; NaN if empty
-double peak_rss_mb();
-std::string cpu_model();
+// Formatting and statistics: the evaluation suite's helpers (tools/bench_suite_util.cpp).
+inline std::string num(double v) { return tools::suite::num(v, 6); }  ///< JSON; "null" if not finite
+inline std::string fx(double v, int d) { return tools::suite::fixed(v, d); }  ///< "n/a" if not finite
+inline double pctl(std::vector<double> v, double q) { return tools::suite::percentile(std::move(v), q); }
+using tools::suite::cpu_model;
+double peak_rss_mb();  ///< [MB] this process's peak resident set
 
 }  // namespace trail::bench
