@@ -84,6 +84,7 @@ struct Estimator::Impl {
   std::vector<Matrix3d> new_cp_R;
   std::vector<Vector3d> new_cp_p;
   solver::PriorFactor prior;
+  solver::Marginalizer marginalizer;  ///< its working memory, reused window to window
   std::vector<detail::BlockTag> prior_tags;
   bool need_reanchor = false;
   bool velocity_prior_ok = false;

@@ -352,7 +352,7 @@ void Estimator::Impl::marginalise_window(const solver::Problem& last, const solv
     if (!keep) remove.push_back(solver::BlockId(id));
   }
   solver::MarginalizationResult mr;
-  prior = solver::marginalize(last, remove, {}, &mr, lin);
+  marginalizer.run(last, remove, {}, &mr, lin, &prior);
   prior_tags.clear();
   double pos_trace = 0.0;
   for (std::size_t i = 0; i < prior.blocks().size(); ++i) {

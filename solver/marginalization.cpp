@@ -11,18 +11,6 @@
 
 namespace trail::solver {
 
-struct MarginalizationAccess {
-  static void set(PriorFactor* p, std::vector<PriorFactor::KeptBlock> blocks, Eigen::MatrixXd J,
-                  Eigen::VectorXd r0, int clamped) {
-    p->blocks_ = std::move(blocks);
-    p->H_ = J.transpose() * J;
-    p->b_ = J.transpose() * r0;
-    p->J_ = std::move(J);
-    p->r0_ = std::move(r0);
-    p->num_clamped_ = clamped;
-  }
-};
-
 bool PriorFactor::evaluate(double* residual, double* jacobian) const {
   const int m = dim();
   const int n = 3 * static_cast<int>(blocks_.size());
@@ -80,39 +68,81 @@ int PriorFactor::index_of(const void* data) const {
   return -1;
 }
 
+// Working memory of Marginalizer::run, kept across calls (sizes repeat window to window).
+struct Marginalizer::Impl {
+  std::vector<char> removed, kept;
+  std::vector<int> used, col, keep;
+  Eigen::MatrixXd H, Hmm_inv, VD, Hkm, HkmHinv, Hs;
+  Eigen::VectorXd g, linv, Hinv_gm, bs;
+  std::vector<double> r, J, JtJ_buf, Jtr_buf;
+  // Consecutive one-dimensional residuals on one block list (LiDAR points of one segment):
+  // their rows are stacked and summed with one product, then scattered once.
+  std::optional<BlockSpan> run_blocks;  // a view into the problem's block list
+  int run_cols = 0;
+  std::vector<double> run_J, run_WJ, run_r;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es_removed, es_schur;
+};
+
+Marginalizer::Marginalizer() : impl_(std::make_unique<Impl>()) {}
+Marginalizer::~Marginalizer() = default;
+Marginalizer::Marginalizer(Marginalizer&&) noexcept = default;
+Marginalizer& Marginalizer::operator=(Marginalizer&&) noexcept = default;
+
 PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remove,
                         const MarginalizationOptions& options, MarginalizationResult* result,
                         const Linearization* at_current_state) {
+  Marginalizer m;
+  PriorFactor prior;
+  m.run(problem, remove, options, result, at_current_state, &prior);
+  return prior;
+}
+
+void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remove,
+                       const MarginalizationOptions& options, MarginalizationResult* result,
+                       const Linearization* at_current_state, PriorFactor* prior) {
   const auto t0 = std::chrono::steady_clock::now();
+  Impl& I = *impl_;
   MarginalizationResult local;
   MarginalizationResult& res = result ? *result : local;
   res = {};
+  PriorFactor& out = *prior;
+  out.blocks_.clear();  // J_, r0_, H_, b_ keep their storage until overwritten
+  out.num_clamped_ = 0;
+  auto clear_prior = [&] {
+    out.blocks_.clear();
+    out.J_.resize(0, 0);
+    out.H_.resize(0, 0);
+    out.r0_.resize(0);
+    out.b_.resize(0);
+  };
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
 
-  std::vector<char> removed(nb, 0);
+  I.removed.assign(nb, 0);
   for (BlockId b : remove)
-    if (b >= 0 && b < nb && !problem.is_fixed(b)) removed[b] = 1;
+    if (b >= 0 && b < nb && !problem.is_fixed(b)) I.removed[b] = 1;
 
-  std::vector<int> used;
+  I.used.clear();
   for (int i = 0; i < nr; ++i) {
     bool touches = false;
-    for (BlockId b : problem.residual_blocks(i)) touches |= removed[b] != 0;
-    if (options.use_all_residuals || touches) used.push_back(i);
+    for (BlockId b : problem.residual_blocks(i)) touches |= I.removed[b] != 0;
+    if (options.use_all_residuals || touches) I.used.push_back(i);
   }
   // Column index: removed blocks first, then kept (each in BlockId order).
-  std::vector<int> col(nb, -1);
-  std::vector<char> kept(nb, 0);
-  for (int i : used)
+  I.col.assign(nb, -1);
+  I.kept.assign(nb, 0);
+  for (int i : I.used)
     for (BlockId b : problem.residual_blocks(i))
-      if (!problem.is_fixed(b) && !removed[b]) kept[b] = 1;
+      if (!problem.is_fixed(b) && !I.removed[b]) I.kept[b] = 1;
   int m = 0, k = 0;
   for (int b = 0; b < nb; ++b)
-    if (removed[b]) col[b] = 3 * m++;
-  std::vector<PriorFactor::KeptBlock> kept_blocks;
+    if (I.removed[b]) I.col[b] = 3 * m++;
+  // The kept blocks go straight into the prior (its vector keeps its capacity); a failure
+  // below clears them again.
+  std::vector<PriorFactor::KeptBlock>& kept_blocks = out.blocks_;
   for (int b = 0; b < nb; ++b) {
-    if (!kept[b]) continue;
-    col[b] = 3 * (m + k++);
+    if (!I.kept[b]) continue;
+    I.col[b] = 3 * (m + k++);
     PriorFactor::KeptBlock kb;
     kb.kind = problem.block_kind(b);
     kb.data = problem.block_data(b);
@@ -128,50 +158,55 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
   res.num_removed_dof = nm;
   res.num_kept_dof = nk;
 
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+  Eigen::MatrixXd& H = I.H;
+  Eigen::VectorXd& g = I.g;
+  H.setZero(n, n);
+  g.setZero(n);
   using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  std::vector<double> r, J;
-  Eigen::MatrixXd JtJ;
-  Eigen::VectorXd Jtr;
+  using MatMap = Eigen::Map<Eigen::MatrixXd>;
+  using VecMap = Eigen::Map<Eigen::VectorXd>;
+  // A cols x cols product and a cols vector in buffers that only grow (their sizes alternate
+  // between residual kinds).
+  auto JtJ_for = [&](int cols) {
+    if (I.JtJ_buf.size() < std::size_t(cols) * std::size_t(cols)) I.JtJ_buf.resize(std::size_t(cols) * std::size_t(cols));
+    if (I.Jtr_buf.size() < std::size_t(cols)) I.Jtr_buf.resize(std::size_t(cols));
+    return std::make_pair(MatMap(I.JtJ_buf.data(), cols, cols), VecMap(I.Jtr_buf.data(), cols));
+  };
   // H(col a, col b) += M(3a.., 3b..) and g(col a) += v(3a..) for one residual's blocks.
-  auto scatter = [&](const BlockSpan& blocks, const Eigen::MatrixXd& M,
-                     const Eigen::VectorXd& v) {
+  auto scatter = [&](const BlockSpan& blocks, const MatMap& M, const VecMap& v) {
     for (std::size_t a = 0; a < blocks.size(); ++a) {
-      const int ca = col[blocks[a]];
+      const int ca = I.col[blocks[a]];
       if (ca < 0) continue;
       g.segment<3>(ca) += v.segment<3>(3 * a);
       for (std::size_t b = 0; b < blocks.size(); ++b) {
-        const int cb = col[blocks[b]];
+        const int cb = I.col[blocks[b]];
         if (cb < 0) continue;
         H.block<3, 3>(ca, cb) += M.block<3, 3>(3 * a, 3 * b);
       }
     }
   };
-  // Consecutive one-dimensional residuals on one block list (LiDAR points of one segment):
-  // their rows are stacked and summed with one product, then scattered once.
-  struct {
-    std::optional<BlockSpan> blocks;  // a view into the problem's block list
-    int cols = 0;
-    std::vector<double> J, WJ, r;
-  } run;
   auto flush_run = [&]() {
-    if (!run.blocks || run.r.empty()) return;
-    const int n = static_cast<int>(run.r.size());
-    const Eigen::Map<const RowMat> Jr(run.J.data(), n, run.cols);
-    const Eigen::Map<const RowMat> WJr(run.WJ.data(), n, run.cols);
-    const Eigen::Map<const Eigen::VectorXd> rr(run.r.data(), n);
+    if (!I.run_blocks || I.run_r.empty()) return;
+    const int rows = static_cast<int>(I.run_r.size());
+    const Eigen::Map<const RowMat> Jr(I.run_J.data(), rows, I.run_cols);
+    const Eigen::Map<const RowMat> WJr(I.run_WJ.data(), rows, I.run_cols);
+    const Eigen::Map<const Eigen::VectorXd> rr(I.run_r.data(), rows);
+    auto [JtJ, Jtr] = JtJ_for(I.run_cols);
     JtJ.noalias() = Jr.transpose() * WJr;
     Jtr.noalias() = WJr.transpose() * rr;
-    scatter(*run.blocks, JtJ, Jtr);
-    run.blocks.reset();
-    run.J.clear();
-    run.WJ.clear();
-    run.r.clear();
+    scatter(*I.run_blocks, JtJ, Jtr);
+    I.run_blocks.reset();
+    I.run_J.clear();
+    I.run_WJ.clear();
+    I.run_r.clear();
   };
+  I.run_blocks.reset();
+  I.run_J.clear();
+  I.run_WJ.clear();
+  I.run_r.clear();
   const Linearization* lin =
       at_current_state && at_current_state->problem == &problem ? at_current_state : nullptr;
-  for (int i : used) {
+  for (int i : I.used) {
     const auto& blocks = problem.residual_blocks(i);
     const int dim = problem.residual_dim(i);
     const int cols = 3 * static_cast<int>(blocks.size());
@@ -188,94 +223,102 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
       Jp = lin->J + lin->J_offset[i];
       W = lin->w[i];
     } else {
-      r.assign(dim, 0.0);
-      J.assign(static_cast<std::size_t>(dim) * cols, 0.0);
-      if (!problem.residual(i).evaluate(r.data(), J.data())) {
+      I.r.assign(dim, 0.0);
+      I.J.assign(static_cast<std::size_t>(dim) * cols, 0.0);
+      if (!problem.residual(i).evaluate(I.r.data(), I.J.data())) {
         ++res.num_failed;
         continue;
       }
-      const double sq = Eigen::Map<const Eigen::VectorXd>(r.data(), dim).squaredNorm();
+      const double sq = Eigen::Map<const Eigen::VectorXd>(I.r.data(), dim).squaredNorm();
       if (!std::isfinite(sq)) {
         ++res.num_failed;
         continue;
       }
       double cost;
       apply_weight(problem.weight(i), sq, &cost, &W);
-      rp = r.data();
-      Jp = J.data();
+      rp = I.r.data();
+      Jp = I.J.data();
     }
     const Eigen::Map<const Eigen::VectorXd> rv(rp, dim);
     ++res.num_residuals_used;
     if (dim == 1) {  // join the run of one-dimensional residuals on this block list
-      if (!run.blocks || *run.blocks != blocks) {
+      if (!I.run_blocks || *I.run_blocks != blocks) {
         flush_run();
-        run.blocks = blocks;
-        run.cols = cols;
+        I.run_blocks = blocks;
+        I.run_cols = cols;
       }
-      run.J.insert(run.J.end(), Jp, Jp + cols);
-      for (int c = 0; c < cols; ++c) run.WJ.push_back(W * Jp[c]);
-      run.r.push_back(rp[0]);
+      I.run_J.insert(I.run_J.end(), Jp, Jp + cols);
+      for (int c = 0; c < cols; ++c) I.run_WJ.push_back(W * Jp[c]);
+      I.run_r.push_back(rp[0]);
       continue;
     }
     const Eigen::Map<const RowMat> Jm(Jp, dim, cols);
+    auto [JtJ, Jtr] = JtJ_for(cols);
     JtJ.noalias() = W * Jm.transpose() * Jm;
     Jtr.noalias() = W * Jm.transpose() * rv;
     scatter(blocks, JtJ, Jtr);
   }
   flush_run();
 
-  // Schur complement with a pseudo-inverse of H_mm (guards a rank-deficient removed part).
-  Eigen::MatrixXd Hs;
-  Eigen::VectorXd bs;
+  auto fail = [&](const char* why) {
+    res.message = why;
+    clear_prior();
+  };
+  // Schur complement with a pseudo-inverse of H_mm (guards a rank-deficient removed part):
+  // H* = H_kk - H_km H_mm^+ H_mk, b* = g_k - H_km H_mm^+ g_m, each product into kept memory.
+  Eigen::MatrixXd& Hs = I.Hs;
+  Eigen::VectorXd& bs = I.bs;
+  Hs = H.bottomRightCorner(nk, nk);
+  bs = g.tail(nk);
   if (nm > 0) {
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(H.topLeftCorner(nm, nm));
-    if (es.info() != Eigen::Success) {
-      res.message = "eigen-decomposition of the removed block failed";
-      return {};
-    }
-    const Eigen::VectorXd l = es.eigenvalues();
+    I.es_removed.compute(H.topLeftCorner(nm, nm));
+    if (I.es_removed.info() != Eigen::Success) return fail("eigen-decomposition of the removed block failed");
+    const Eigen::VectorXd& l = I.es_removed.eigenvalues();
+    const Eigen::MatrixXd& V = I.es_removed.eigenvectors();
     const double lmax = std::max(0.0, l.maxCoeff());
-    Eigen::VectorXd linv(nm);
-    for (int i = 0; i < nm; ++i) linv(i) = l(i) > options.eigenvalue_epsilon * lmax ? 1.0 / l(i) : 0.0;
-    const Eigen::MatrixXd Hmm_inv = es.eigenvectors() * linv.asDiagonal() * es.eigenvectors().transpose();
-    const Eigen::MatrixXd Hkm = H.bottomLeftCorner(nk, nm);
-    Hs = H.bottomRightCorner(nk, nk) - Hkm * Hmm_inv * Hkm.transpose();
-    bs = g.tail(nk) - Hkm * (Hmm_inv * g.head(nm));
-  } else {
-    Hs = H.bottomRightCorner(nk, nk);
-    bs = g.tail(nk);
+    I.linv.resize(nm);
+    for (int i = 0; i < nm; ++i) I.linv(i) = l(i) > options.eigenvalue_epsilon * lmax ? 1.0 / l(i) : 0.0;
+    I.VD.noalias() = V * I.linv.asDiagonal();
+    I.Hmm_inv.noalias() = I.VD * V.transpose();
+    I.Hkm = H.bottomLeftCorner(nk, nm);
+    I.HkmHinv.noalias() = I.Hkm * I.Hmm_inv;
+    Hs.noalias() -= I.HkmHinv * I.Hkm.transpose();
+    I.Hinv_gm.noalias() = I.Hmm_inv * g.head(nm);
+    bs.noalias() -= I.Hkm * I.Hinv_gm;
   }
-  Hs = 0.5 * (Hs + Hs.transpose());
+  // Symmetrise: the eigen-solver reads the lower triangle, 0.5 (H*_ij + H*_ji) there.
+  for (int j = 0; j < nk; ++j)
+    for (int i = j + 1; i < nk; ++i) Hs(i, j) = Hs(j, i) = 0.5 * (Hs(i, j) + Hs(j, i));
 
-  PriorFactor prior;
   if (nk == 0) {
+    clear_prior();
     res.ok = true;
     res.message = "no kept blocks";
-    return prior;
+    return;
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Hs);
-  if (es.info() != Eigen::Success) {
-    res.message = "eigen-decomposition of the Schur complement failed";
-    return {};
-  }
-  const Eigen::VectorXd l = es.eigenvalues();
+  I.es_schur.compute(Hs);
+  if (I.es_schur.info() != Eigen::Success) return fail("eigen-decomposition of the Schur complement failed");
+  const Eigen::VectorXd& l = I.es_schur.eigenvalues();
+  const Eigen::MatrixXd& V = I.es_schur.eigenvectors();
   const double lmax = std::max(0.0, l.maxCoeff());
-  std::vector<int> keep;
+  I.keep.clear();
   for (int i = 0; i < nk; ++i)
-    if (l(i) > options.eigenvalue_epsilon * lmax) keep.push_back(i);
-  Eigen::MatrixXd Jp(keep.size(), nk);
-  Eigen::VectorXd r0(keep.size());
-  for (std::size_t q = 0; q < keep.size(); ++q) {
-    const double s = std::sqrt(l(keep[q]));
-    const auto v = es.eigenvectors().col(keep[q]);
-    Jp.row(q) = s * v.transpose();
-    r0(q) = v.dot(bs) / s;
+    if (l(i) > options.eigenvalue_epsilon * lmax) I.keep.push_back(i);
+  const int nq = static_cast<int>(I.keep.size());
+  // J = sqrt(L) V^T, r0 = sqrt(L)^-1 V^T b*, so that J^T J = H* and J^T r0 = b*.
+  out.J_.resize(nq, nk);
+  out.r0_.resize(nq);
+  for (int q = 0; q < nq; ++q) {
+    const double s = std::sqrt(l(I.keep[std::size_t(q)]));
+    const auto v = V.col(I.keep[std::size_t(q)]);
+    out.J_.row(q) = s * v.transpose();
+    out.r0_(q) = v.dot(bs) / s;
   }
-  MarginalizationAccess::set(&prior, std::move(kept_blocks), std::move(Jp), std::move(r0),
-                             nk - static_cast<int>(keep.size()));
+  out.H_.noalias() = out.J_.transpose() * out.J_;
+  out.b_.noalias() = out.J_.transpose() * out.r0_;
+  out.num_clamped_ = nk - nq;
   res.ok = true;
   res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  return prior;
 }
 
 }  // namespace trail::solver

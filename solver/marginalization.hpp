@@ -17,6 +17,7 @@
 // already registered). If the caller moves control points in memory between windows, call
 // rebind() with the new addresses in kept-block order.
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -56,7 +57,7 @@ class PriorFactor final : public ResidualBlock {
   int num_clamped_eigenvalues() const { return num_clamped_; }
 
  private:
-  friend struct MarginalizationAccess;
+  friend class Marginalizer;
   std::vector<KeptBlock> blocks_;
   Eigen::MatrixXd J_, H_;
   Eigen::VectorXd r0_, b_;
@@ -88,5 +89,26 @@ PriorFactor marginalize(const Problem& problem, const std::vector<BlockId>& remo
                         const MarginalizationOptions& options = {},
                         MarginalizationResult* result = nullptr,
                         const Linearization* at_current_state = nullptr);
+
+/// marginalize() with its working memory kept across calls, writing into a prior whose storage
+/// is reused: once the sizes repeat (a sliding window in steady state) a call makes almost no
+/// heap allocation. The same prior bit for bit as marginalize(). Not thread-safe; one per
+/// estimator.
+class Marginalizer {
+ public:
+  Marginalizer();
+  ~Marginalizer();
+  Marginalizer(Marginalizer&&) noexcept;
+  Marginalizer& operator=(Marginalizer&&) noexcept;
+
+  /// As marginalize(); *prior is overwritten (cleared on failure). `problem` must not hold
+  /// *prior itself as a residual (PriorFactor::add_to adds a copy, which is fine).
+  void run(const Problem& problem, const std::vector<BlockId>& remove, const MarginalizationOptions& options,
+           MarginalizationResult* result, const Linearization* at_current_state, PriorFactor* prior);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 }  // namespace trail::solver

@@ -22,7 +22,7 @@ namespace {
 
 AllocGroup g_groups[] = {
     {"inside Solver::solve (evaluation, assembly, factorisation, solve)", "trail::solver::Solver::solve("},
-    {"inside solver::marginalize", "trail::solver::marginalize("},
+    {"inside solver::Marginalizer::run (the marginalisation)", "trail::solver::Marginalizer::run("},
     {"inside LocalMap::associate", "trail::frontend::LocalMap::associate("},
     {"inside LocalMap::insert", "trail::frontend::LocalMap::insert("},
     {"inside frontend::preprocess", "trail::frontend::preprocess("},

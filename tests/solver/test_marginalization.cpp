@@ -294,3 +294,43 @@ TEST_CASE("Marginalisation from the solver's final linearization equals its own 
   REQUIRE(s.linearize(other, &ne, &why));
   CHECK(s.final_linearization() == nullptr);
 }
+
+TEST_CASE("A reused Marginalizer gives marginalize()'s prior bit for bit, whatever came before",
+          "[solver][marginalization]") {
+  std::mt19937 rng(23);
+  Marginalizer reused;
+  PriorFactor prior;  // overwritten by every call
+  // Sizes that grow, shrink and repeat; the last call keeps nothing.
+  const std::vector<std::pair<int, int>> worlds = {{12, 60}, {6, 20}, {12, 60}, {9, 40}, {9, 40}};
+  for (std::size_t c = 0; c <= worlds.size(); ++c) {
+    const bool keep_none = c == worlds.size();
+    const auto [n, m] = keep_none ? std::pair<int, int>{5, 15} : worlds[c];
+    LinearWorld w = make_linear(n, m, rng);
+    Problem P;
+    add_residuals(w, &P);
+    std::vector<BlockId> remove;
+    for (int b = 0; b < (keep_none ? n : n / 2); ++b) remove.push_back(b);
+    MarginalizationResult fresh_r, reused_r;
+    const PriorFactor fresh = marginalize(P, remove, {}, &fresh_r);
+    reused.run(P, remove, {}, &reused_r, nullptr, &prior);
+    INFO("call " << c << ", " << n << " blocks");
+    REQUIRE(fresh_r.ok);
+    REQUIRE(reused_r.ok);
+    CHECK(reused_r.num_kept_dof == fresh_r.num_kept_dof);
+    CHECK(reused_r.num_residuals_used == fresh_r.num_residuals_used);
+    REQUIRE(prior.blocks().size() == fresh.blocks().size());
+    for (std::size_t i = 0; i < prior.blocks().size(); ++i) CHECK(prior.blocks()[i].data == fresh.blocks()[i].data);
+    CHECK(prior.jacobian() == fresh.jacobian());
+    CHECK(prior.r0() == fresh.r0());
+    CHECK(prior.information() == fresh.information());
+    CHECK(prior.gradient() == fresh.gradient());
+    CHECK(prior.num_clamped_eigenvalues() == fresh.num_clamped_eigenvalues());
+    if (keep_none) {
+      CHECK(prior.empty());
+      CHECK(prior.dim() == 0);
+      CHECK(prior.add_to(P) == -1);
+    } else {
+      CHECK(prior.dim() > 0);
+    }
+  }
+}

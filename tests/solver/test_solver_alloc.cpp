@@ -17,6 +17,7 @@
 #include <cstdlib>
 #include <random>
 
+#include "solver/marginalization.hpp"
 #include "solver/solver.hpp"
 #include "spline/so3.hpp"
 #include "support/alloc_hooks.hpp"
@@ -378,6 +379,33 @@ TEST_CASE("Steady-state solve makes no heap allocation (serial, dense)", "[solve
       CHECK(std::memcmp(&r.first.final_cost, &r.second.final_cost, sizeof(double)) == 0);
       CHECK(same_state(r.x1, r.x2));
     }
+}
+
+TEST_CASE("A reused Marginalizer allocates only Eigen's eigen-solver workspace once the sizes repeat",
+          "[solver][alloc]") {
+  // The estimator marginalises every window with one Marginalizer into one PriorFactor; the
+  // second marginalisation of an identically built problem reuses all of their memory. What
+  // is left: each of the two SelfAdjointEigenSolver::compute calls (H_mm, then the Schur
+  // complement) allocates its Householder workspace inside Eigen.
+  const Scenario s = make_scenario(9);
+  Marginalizer marginalizer;
+  PriorFactor prior;
+  AllocCount counts[3];
+  for (int call = 0; call < 3; ++call) {
+    State x;
+    Problem P;
+    build_problem(s, &x, &P);
+    const std::vector<BlockId> remove = {2, 3, 4, 5};  // the oldest free knots (R1, p1, R2, p2)
+    MarginalizationResult mr;
+    counts[call] = count_allocations([&] { marginalizer.run(P, remove, {}, &mr, nullptr, &prior); });
+    REQUIRE(mr.ok);
+    REQUIRE(prior.dim() > 0);
+  }
+  INFO("allocations per call: " << counts[0].mallocs << ", " << counts[1].mallocs << ", " << counts[2].mallocs);
+  CHECK(counts[0].mallocs > 2);  // the counter sees the first call's buffers
+  CHECK(counts[1].mallocs <= 2);
+  CHECK(counts[2].mallocs == counts[1].mallocs);
+  CHECK(counts[1].news == 0);
 }
 
 TEST_CASE("Solves whose size alternates make no heap allocation once both sizes were seen", "[solver][alloc]") {
