@@ -40,12 +40,15 @@ void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
   gamma_ceiling_windows = diag.gamma_applied >= 0.5 * ceiling ? gamma_ceiling_windows + 1 : 0;
   if (gamma_ceiling_warned || gamma_ceiling_windows < kGammaCeilingWindows) return;
   gamma_ceiling_warned = true;
-  char buf[448];  // the text is ~270 characters
+  char buf[512];  // the text is ~330 characters
   std::snprintf(buf, sizeof buf,
                 "window %lld: gamma applied near its ceiling %.0f (sphericity below 2 x %g) for %d windows: the "
-                "scan's plane normals are nearly parallel (flat ground alone?); at this gain the Doppler "
-                "terms outweigh the gyro's yaw rate and yaw can drift (README, airfield); gamma_max caps it",
-                static_cast<long long>(diag.scan_id), ceiling, opt.sphericity_floor, gamma_ceiling_windows);
+                "scan's plane normals are nearly parallel (flat ground alone?); at this gain a Doppler "
+                "term's effective sigma is below 1/%.0f of the nominal one, far finer than radar noise, and "
+                "the fitted noise can drift the yaw-rate bias and the yaw (README, airfield); gamma_max "
+                "(e.g. 10) caps it",
+                static_cast<long long>(diag.scan_id), ceiling, opt.sphericity_floor, gamma_ceiling_windows,
+                std::sqrt(0.5 * ceiling));
   notes.push_back(buf);
 }
 
