@@ -49,11 +49,6 @@ void trace_groups(std::size_t) {
 AllocGroup* alloc_groups() { return g_groups; }
 std::size_t num_alloc_groups() { return std::size(g_groups); }
 
-AllocTotals alloc_totals() {
-  const alloc_hooks::Totals t = alloc_hooks::totals();
-  return {t.news, t.mallocs, t.bytes};
-}
-
 void set_alloc_tracing(bool on) { alloc_hooks::set_tracer(on ? trace_groups : nullptr); }
 
 void resolve_alloc_groups() {

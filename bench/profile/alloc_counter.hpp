@@ -3,7 +3,7 @@
 // interposes the malloc family and replaces operator new for the whole executable). While
 // tracing is on, each allocation also walks its call stack and counts for every group of
 // functions it passes through (needs the executable's symbols in the dynamic table:
-// ENABLE_EXPORTS).
+// ENABLE_EXPORTS). The totals are alloc_hooks::totals().
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -27,13 +27,6 @@ struct AllocGroup {
 AllocGroup* alloc_groups();
 std::size_t num_alloc_groups();
 constexpr std::size_t kSolveGroup = 0;
-
-struct AllocTotals {
-  std::uint64_t news = 0;     ///< operator new calls
-  std::uint64_t mallocs = 0;  ///< malloc-family calls (malloc, calloc, realloc, the aligned ones)
-  std::uint64_t bytes = 0;    ///< bytes requested by either
-};
-AllocTotals alloc_totals();
 
 /// Call-stack attribution on or off (off: counting only).
 void set_alloc_tracing(bool on);

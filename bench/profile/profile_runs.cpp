@@ -16,6 +16,7 @@
 #include "estimator/pipeline.hpp"
 #include "frontend/local_map.hpp"
 #include "sensors/simulator.hpp"
+#include "support/alloc_hooks.hpp"
 
 namespace trail::bench {
 namespace {
@@ -198,10 +199,6 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
     s.solve_found = groups[kSolveGroup].n > 0;
     s.group_per_window.resize(n_groups);
   }
-  auto allocs = [] {
-    const AllocTotals t = alloc_totals();
-    return t.news + t.mallocs;
-  };
   struct Ev {
     double t;
     int kind;
@@ -209,7 +206,8 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
   };
   sensors::SimChunk ch;
   long windows_seen = 0;
-  std::uint64_t period_start = allocs();
+  std::uint64_t period_start = alloc_hooks::totals().all();
+  std::vector<std::uint64_t> c0(n_groups);  // group counts before each call (allocated here, not in it)
   const long skip = 30;  // windows after the first pose before "steady state"
   while (sim->next(&ch)) {
     std::vector<Ev> ev;
@@ -220,9 +218,8 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
       return x.t < y.t || (x.t == y.t && x.kind < y.kind);
     });
     for (const auto& e : ev) {
-      const AllocTotals before = alloc_totals();
-      std::vector<std::uint64_t> c0(n_groups);
       for (std::size_t g = 0; g < n_groups; ++g) c0[g] = groups[g].count;
+      const alloc_hooks::Totals before = alloc_hooks::totals();
       if (count && windows_seen >= skip) set_alloc_tracing(true);
       const auto t0 = Clock::now();
       if (e.kind == 0) est.add_imu(ch.imu[e.i]);
@@ -231,7 +228,7 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
       auto out = est.process();
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       set_alloc_tracing(false);
-      const AllocTotals after = alloc_totals();
+      const alloc_hooks::Totals after = alloc_hooks::totals();
       for (const auto& r : out) {
         if (!r.has_pose || r.diag.status == "startup") continue;
         ++windows_seen;
@@ -243,7 +240,7 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
           s.bytes_per_window.push_back(double(after.bytes - before.bytes));
           for (std::size_t g = 0; g < n_groups; ++g)
             s.group_per_window[g].push_back(double(groups[g].count - c0[g]));
-          const std::uint64_t now = allocs();
+          const std::uint64_t now = alloc_hooks::totals().all();
           s.period_total.push_back(double(now - period_start));
           period_start = now;
         } else {
@@ -251,7 +248,7 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
           s.e2e_ms.push_back(ms + 1000.0 * std::max(0.0, e.t - r.t));
         }
       }
-      if (count && out.empty() && windows_seen < skip) period_start = allocs();
+      if (count && out.empty() && windows_seen < skip) period_start = alloc_hooks::totals().all();
     }
   }
   return s;
