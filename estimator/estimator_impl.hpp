@@ -168,7 +168,8 @@ struct Estimator::Impl {
                                      frontend::Mode wmode, ScanDiagnostics* diag) const;
   /// A note, once per run, when gamma has been applied near its ceiling 1/sphericity_floor
   /// (at least half of it) for kGammaCeilingWindows windows in a row: the scan's normals are nearly parallel
-  /// (flat ground alone), and at that gain the Doppler terms outweigh the gyro's yaw rate.
+  /// (flat ground alone), and at that gain the Doppler terms claim far more than their noise
+  /// allows; the fitted noise can drift the yaw-rate bias (README, airfield).
   void warn_gamma_ceiling(const ScanDiagnostics& diag);
   static constexpr int kGammaCeilingWindows = 20;
   /// Step 7's outcome: the last problem solved, its plane matches (the indices into the
