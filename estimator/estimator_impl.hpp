@@ -1,5 +1,6 @@
 #pragma once
 // Private state of Estimator (internal to trail_estimator; not installed).
+#include <array>
 #include <chrono>
 #include <deque>
 #include <limits>
@@ -83,8 +84,16 @@ struct Estimator::Impl {
   double traj_window_t_a = 0.0;  ///< t_a of the window being solved (cache range)
   std::vector<Matrix3d> new_cp_R;
   std::vector<Vector3d> new_cp_p;
+  /// The window's problems hold it by reference (PriorFactor::add_view_to); the
+  /// marginalisation rewrites it in place once it has read the problem.
   solver::PriorFactor prior;
   solver::Marginalizer marginalizer;  ///< its working memory, reused window to window
+  /// The window's problems, cleared rather than freed so that their memory is reused: RI
+  /// initialisation, the joint solve's rounds (alternating: the last one solved stays intact
+  /// while the next is built) and the nominal-prior problem of marginalize_doppler_nominal.
+  /// Contents are meaningless outside run_window.
+  enum ProblemSlot { kRiProblem = 0, kJointProblem = 1, kNominalProblem = 3, kNumProblems = 4 };
+  std::array<solver::Problem, kNumProblems> problems;
   std::vector<detail::BlockTag> prior_tags;
   bool need_reanchor = false;
   bool velocity_prior_ok = false;
@@ -175,7 +184,7 @@ struct Estimator::Impl {
   /// Step 7's outcome: the last problem solved, its plane matches (the indices into the
   /// window's points it holds) and whether every solve was usable.
   struct JointSolve {
-    std::unique_ptr<solver::Problem> last;
+    solver::Problem* last = nullptr;  ///< one of `problems`
     int matches = 0;
     std::vector<std::size_t> good_solved;
     bool ok = true;

@@ -105,10 +105,11 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
     const bool has_work = round_matches > 0 || in.radar_on || round == 0;
     if (!has_work) break;  // out.last and out.matches stay those of the previous round
     const auto t_js = Clock::now();
-    auto P = std::make_unique<solver::Problem>();
-    add_base_residuals(*P, in, &dscale);
-    if (round_matches > 0) add_plane_residuals(*P, L->points, L->assoc, good);
-    const auto r = solve(*P, in.first ? 4 : opt.lm_iterations_per_round, diag->scan_id,
+    solver::Problem& P = problems[kJointProblem + (round & 1)];
+    P.clear();
+    add_base_residuals(P, in, &dscale);
+    if (round_matches > 0) add_plane_residuals(P, L->points, L->assoc, good);
+    const auto r = solve(P, in.first ? 4 : opt.lm_iterations_per_round, diag->scan_id,
                          "joint/" + std::to_string(round));
     diag->ms_joint_solve += ms_since(t_js);
     diag->iterations += r.iterations;
@@ -117,7 +118,7 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
       out.ok = false;
       diag->message = std::string("joint solve: ") + r.message;
     }
-    out.last = std::move(P);
+    out.last = &P;
     out.matches = round_matches;
     out.good_solved = round_matches > 0 ? good : std::vector<std::size_t>{};
     ++diag->association_rounds;

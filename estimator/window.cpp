@@ -280,7 +280,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
                    solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
   }
   if (!w.first && !prior.empty()) {
-    prior.add_to(P);
+    prior.add_view_to(P);
     const solver::BlockId id_bgp = P.add_vector_block(&bg_prev);
     const solver::BlockId id_bap = P.add_vector_block(&ba_prev);
     P.add_residual(make_bias_walk_factor(&bg, &bg_prev, &P.arena()), {id_bg, id_bgp},
@@ -352,6 +352,7 @@ void Estimator::Impl::marginalise_window(const solver::Problem& last, const solv
     if (!keep) remove.push_back(solver::BlockId(id));
   }
   solver::MarginalizationResult mr;
+  // `last` holds `prior` by reference: run() reads the problem before it writes the prior.
   marginalizer.run(last, remove, {}, &mr, lin, &prior);
   prior_tags.clear();
   double pos_trace = 0.0;
@@ -464,7 +465,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   solver::SolverResult ri_result;
   workers.run_pair(preprocess_scan, [&] {
     const auto t_solve = Clock::now();  // with one thread the preprocessing ran first
-    solver::Problem P;
+    solver::Problem& P = problems[kRiProblem];
+    P.clear();
     add_base_residuals(P, inputs, nullptr);
     ri_result = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id, "ri_init");
     diag.ms_ri_init = ms_since(t_solve);
@@ -522,7 +524,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const auto t_opt = Clock::now();
   JointSolve js = joint_solve(inputs, dscale, &L, &diag);
   if (!js.ok) ok = false;
-  std::unique_ptr<solver::Problem>& last = js.last;
+  solver::Problem* last = js.last;
   const int matches = js.matches;
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
@@ -534,10 +536,11 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const solver::Linearization* lin = solver.final_linearization();
   if (opt.marginalize_doppler_nominal && radar_on &&
       std::any_of(dscale.begin(), dscale.end(), [](double v) { return v != 1.0; })) {
-    auto Pn = std::make_unique<solver::Problem>();
-    add_base_residuals(*Pn, inputs, nullptr);
-    add_plane_residuals(*Pn, L.points, L.assoc, js.good_solved);
-    last = std::move(Pn);
+    solver::Problem& Pn = problems[kNominalProblem];
+    Pn.clear();
+    add_base_residuals(Pn, inputs, nullptr);
+    add_plane_residuals(Pn, L.points, L.assoc, js.good_solved);
+    last = &Pn;
     lin = nullptr;  // evaluated by the marginalisation itself
   }
 

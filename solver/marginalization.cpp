@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 
@@ -47,15 +48,41 @@ bool PriorFactor::evaluate(double* residual, double* jacobian) const {
   return true;
 }
 
+namespace {
+/// A prior evaluated through a pointer (PriorFactor::add_view_to).
+class PriorView final : public ResidualBlock {
+ public:
+  explicit PriorView(const PriorFactor* prior) : prior_(prior) {}
+  int dim() const override { return prior_->dim(); }
+  bool evaluate(double* residual, double* jacobian) const override { return prior_->evaluate(residual, jacobian); }
+
+ private:
+  const PriorFactor* prior_;
+};
+}  // namespace
+
+ResidualId PriorFactor::add_prior_residual(Problem& problem, ResidualPtr residual) const {
+  // The kept blocks' ids; a sliding window keeps a handful, so they fit on the stack.
+  constexpr std::size_t kStack = 32;
+  std::array<BlockId, kStack> stack_ids;
+  std::vector<BlockId> heap_ids(blocks_.size() > kStack ? blocks_.size() : 0);
+  BlockId* ids = blocks_.size() > kStack ? heap_ids.data() : stack_ids.data();
+  for (std::size_t i = 0; i < blocks_.size(); ++i) {
+    const KeptBlock& b = blocks_[i];
+    ids[i] = b.kind == BlockKind::Rotation ? problem.add_rotation_block(reinterpret_cast<Eigen::Matrix3d*>(b.data))
+                                           : problem.add_vector_block(reinterpret_cast<Eigen::Vector3d*>(b.data));
+  }
+  return problem.add_residual(std::move(residual), ids, blocks_.size(), ResidualWeight(1.0));
+}
+
 ResidualId PriorFactor::add_to(Problem& problem) const {
   if (empty() || dim() == 0) return -1;
-  std::vector<BlockId> ids;
-  for (const KeptBlock& b : blocks_) {
-    ids.push_back(b.kind == BlockKind::Rotation
-                      ? problem.add_rotation_block(reinterpret_cast<Eigen::Matrix3d*>(b.data))
-                      : problem.add_vector_block(reinterpret_cast<Eigen::Vector3d*>(b.data)));
-  }
-  return problem.add_residual(std::make_unique<PriorFactor>(*this), std::move(ids), ResidualWeight(1.0));
+  return add_prior_residual(problem, std::make_unique<PriorFactor>(*this));
+}
+
+ResidualId PriorFactor::add_view_to(Problem& problem) const {
+  if (empty() || dim() == 0) return -1;
+  return add_prior_residual(problem, problem.arena().make<PriorView>(this));
 }
 
 void PriorFactor::rebind(const std::vector<double*>& data) {
@@ -75,6 +102,7 @@ struct Marginalizer::Impl {
   Eigen::MatrixXd H, Hmm_inv, VD, Hkm, HkmHinv, Hs;
   Eigen::VectorXd g, linv, Hinv_gm, bs;
   std::vector<double> r, J, JtJ_buf, Jtr_buf;
+  std::vector<PriorFactor::KeptBlock> kept_blocks;
   // Consecutive one-dimensional residuals on one block list (LiDAR points of one segment):
   // their rows are stacked and summed with one product, then scattered once.
   std::optional<BlockSpan> run_blocks;  // a view into the problem's block list
@@ -105,15 +133,16 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   MarginalizationResult local;
   MarginalizationResult& res = result ? *result : local;
   res = {};
+  // The output is written only once the problem has been read in full: the problem may
+  // hold this very prior by reference (PriorFactor::add_view_to).
   PriorFactor& out = *prior;
-  out.blocks_.clear();  // J_, r0_, H_, b_ keep their storage until overwritten
-  out.num_clamped_ = 0;
   auto clear_prior = [&] {
     out.blocks_.clear();
     out.J_.resize(0, 0);
     out.H_.resize(0, 0);
     out.r0_.resize(0);
     out.b_.resize(0);
+    out.num_clamped_ = 0;
   };
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
@@ -137,9 +166,9 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   int m = 0, k = 0;
   for (int b = 0; b < nb; ++b)
     if (I.removed[b]) I.col[b] = 3 * m++;
-  // The kept blocks go straight into the prior (its vector keeps its capacity); a failure
-  // below clears them again.
-  std::vector<PriorFactor::KeptBlock>& kept_blocks = out.blocks_;
+  // The kept blocks and their linearisation points (copied into the prior at the end).
+  std::vector<PriorFactor::KeptBlock>& kept_blocks = I.kept_blocks;
+  kept_blocks.clear();
   for (int b = 0; b < nb; ++b) {
     if (!I.kept[b]) continue;
     I.col[b] = 3 * (m + k++);
@@ -305,7 +334,10 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   for (int i = 0; i < nk; ++i)
     if (l(i) > options.eigenvalue_epsilon * lmax) I.keep.push_back(i);
   const int nq = static_cast<int>(I.keep.size());
-  // J = sqrt(L) V^T, r0 = sqrt(L)^-1 V^T b*, so that J^T J = H* and J^T r0 = b*.
+  // J = sqrt(L) V^T, r0 = sqrt(L)^-1 V^T b*, so that J^T J = H* and J^T r0 = b*. The
+  // problem is no longer read: the prior may be written (its storage is kept where the sizes
+  // repeat).
+  out.blocks_.assign(kept_blocks.begin(), kept_blocks.end());
   out.J_.resize(nq, nk);
   out.r0_.resize(nq);
   for (int q = 0; q < nq; ++q) {

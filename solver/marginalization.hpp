@@ -42,6 +42,11 @@ class PriorFactor final : public ResidualBlock {
 
   /// Adds a copy of this prior to `problem` (weight 1, no loss). Returns -1 when empty.
   ResidualId add_to(Problem& problem) const;
+  /// Adds this prior itself, by reference, to `problem` (weight 1, no loss): no copy and no
+  /// heap allocation, but the prior must outlive the problem's use and stay unchanged while
+  /// the problem is solved or marginalised (a Marginalizer must not write into it then: use
+  /// a second PriorFactor as the output). Returns -1 when empty.
+  ResidualId add_view_to(Problem& problem) const;
 
   const std::vector<KeptBlock>& blocks() const { return blocks_; }
   void rebind(const std::vector<double*>& data);
@@ -58,6 +63,7 @@ class PriorFactor final : public ResidualBlock {
 
  private:
   friend class Marginalizer;
+  ResidualId add_prior_residual(Problem& problem, ResidualPtr residual) const;
   std::vector<KeptBlock> blocks_;
   Eigen::MatrixXd J_, H_;
   Eigen::VectorXd r0_, b_;
@@ -101,8 +107,9 @@ class Marginalizer {
   Marginalizer(Marginalizer&&) noexcept;
   Marginalizer& operator=(Marginalizer&&) noexcept;
 
-  /// As marginalize(); *prior is overwritten (cleared on failure). `problem` must not hold
-  /// *prior itself as a residual (PriorFactor::add_to adds a copy, which is fine).
+  /// As marginalize(); *prior is overwritten (cleared on failure). `problem` may hold *prior
+  /// itself (PriorFactor::add_view_to, the sliding window's case): the problem is read in
+  /// full before *prior is written.
   void run(const Problem& problem, const std::vector<BlockId>& remove, const MarginalizationOptions& options,
            MarginalizationResult* result, const Linearization* at_current_state, PriorFactor* prior);
 

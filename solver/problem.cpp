@@ -108,30 +108,43 @@ ResidualArena& ResidualArena::operator=(ResidualArena&& o) noexcept {
 void ResidualArena::release() {
   for (const Chunk& c : chunks_) ::operator delete(c.data, std::align_val_t{kArenaAlign});
   chunks_.clear();
+  current_ = 0;
   used_ = 0;
 }
 
 void* ResidualArena::allocate(std::size_t size, std::size_t align) {
   assert(align <= kArenaAlign && (align & (align - 1)) == 0);
   std::size_t at = (used_ + align - 1) & ~(align - 1);
-  if (chunks_.empty() || at + size > chunks_.back().size) {
-    const std::size_t bytes = std::max(kArenaChunk, size);
-    // Room first, so that the push below cannot throw and leak the chunk (geometric growth:
-    // reserve(size + 1) would reallocate the list for every chunk).
-    if (chunks_.size() == chunks_.capacity()) chunks_.reserve(std::max<std::size_t>(8, 2 * chunks_.size()));
-    auto* data = static_cast<unsigned char*>(::operator new(bytes, std::align_val_t{kArenaAlign}));
-    chunks_.push_back({data, bytes});
+  if (chunks_.empty() || at + size > chunks_[current_].size) {
+    // The next chunk kept by rewind() when it is big enough (a large object skips the ones
+    // too small for it: they stay free until the next rewind), else a new one at the end.
+    std::size_t next = chunks_.empty() ? 0 : current_ + 1;
+    while (next < chunks_.size() && chunks_[next].size < size) ++next;
+    if (next == chunks_.size()) {
+      const std::size_t bytes = std::max(kArenaChunk, size);
+      // Room first, so that the push below cannot throw and leak the chunk (geometric
+      // growth: reserve(size + 1) would reallocate the list for every chunk).
+      if (chunks_.size() == chunks_.capacity()) chunks_.reserve(std::max<std::size_t>(8, 2 * chunks_.size()));
+      auto* data = static_cast<unsigned char*>(::operator new(bytes, std::align_val_t{kArenaAlign}));
+      chunks_.push_back({data, bytes});
+    }
+    current_ = next;
     at = 0;
   }
   used_ = at + size;
-  return chunks_.back().data + at;
+  return chunks_[current_].data + at;
 }
 
 bool ResidualArena::owns(const void* p) const {
   const auto* b = static_cast<const unsigned char*>(p);
-  // Newest chunk first: a residual is added right after it is made (one comparison).
-  for (auto c = chunks_.rbegin(); c != chunks_.rend(); ++c)
-    if (b >= c->data && b < c->data + c->size) return true;
+  // The chunk being filled first: a residual is added right after it is made (one
+  // comparison).
+  if (!chunks_.empty()) {
+    const Chunk& c = chunks_[current_];
+    if (b >= c.data && b < c.data + c.size) return true;
+  }
+  for (const Chunk& c : chunks_)
+    if (b >= c.data && b < c.data + c.size) return true;
   return false;
 }
 
@@ -148,18 +161,28 @@ Problem& Problem::operator=(Problem&& o) noexcept {
 }
 
 ResidualId Problem::add_residual(ResidualPtr residual, const std::vector<BlockId>& blocks, ResidualWeight w) {
-  assert(residual && !blocks.empty());
+  return add_residual(std::move(residual), blocks.data(), blocks.size(), w);
+}
+
+ResidualId Problem::add_residual(ResidualPtr residual, const BlockId* blocks, std::size_t num_blocks,
+                                 ResidualWeight w) {
+  assert(residual && num_blocks > 0);
   if (residual.get_deleter().in_arena && !arena_.owns(residual.get()))
     throw std::invalid_argument("Problem::add_residual: a residual from another problem's arena");
-  for (BlockId b : blocks) {
-    (void)b;
-    assert(b >= 0 && b < static_cast<BlockId>(blocks_.size()));
-  }
+  for (std::size_t i = 0; i < num_blocks; ++i) assert(blocks[i] >= 0 && blocks[i] < static_cast<BlockId>(blocks_.size()));
   const int dim = residual->dim();
   const std::size_t first = block_ids_.size();
-  block_ids_.insert(block_ids_.end(), blocks.begin(), blocks.end());
-  residuals_.push_back({std::move(residual), first, blocks.size(), w, dim});
+  block_ids_.insert(block_ids_.end(), blocks, blocks + num_blocks);
+  residuals_.push_back({std::move(residual), first, num_blocks, w, dim});
   return static_cast<ResidualId>(residuals_.size() - 1);
+}
+
+void Problem::clear() {
+  residuals_.clear();  // destroyed while their arena still holds them
+  arena_.rewind();
+  blocks_.clear();
+  block_ids_.clear();
+  std::fill(index_.begin(), index_.end(), std::pair<const void*, BlockId>{nullptr, 0});
 }
 
 ResidualId Problem::add_residual(int dim, const std::vector<BlockId>& blocks, FunctionResidual::Fn fn,

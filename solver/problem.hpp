@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <functional>
+#include <initializer_list>
 #include <memory>
 #include <new>
 #include <type_traits>
@@ -131,6 +132,12 @@ class ResidualArena {
   /// Whether p lies in this arena's memory.
   bool owns(const void* p) const;
   std::size_t chunks() const { return chunks_.size(); }
+  /// Forgets every object made so far and keeps the chunks for the next ones (the objects'
+  /// destructors must have run: Problem::clear() destroys its residuals first).
+  void rewind() {
+    current_ = 0;
+    used_ = 0;
+  }
 
  private:
   struct Chunk {
@@ -140,7 +147,8 @@ class ResidualArena {
   void* allocate(std::size_t size, std::size_t align);
   void release();
   std::vector<Chunk> chunks_;
-  std::size_t used_ = 0;  // bytes used in the last chunk
+  std::size_t current_ = 0;  // the chunk being filled (chunks after it are free)
+  std::size_t used_ = 0;     // bytes used in chunks_[current_]
 };
 
 /// A residual's block ids: a view into the problem's flat list (valid while the problem
@@ -188,6 +196,13 @@ class Problem {
   /// A residual from an arena must come from this problem's arena() (std::invalid_argument
   /// otherwise: another problem's arena may be freed first).
   ResidualId add_residual(ResidualPtr residual, const std::vector<BlockId>& blocks, ResidualWeight w = {});
+  /// The same over num_blocks ids at `blocks` (e.g. a fixed-size array: no temporary list).
+  ResidualId add_residual(ResidualPtr residual, const BlockId* blocks, std::size_t num_blocks,
+                          ResidualWeight w = {});
+  /// The same for a braced list of ids, {id_a, id_b} (no temporary std::vector).
+  ResidualId add_residual(ResidualPtr residual, std::initializer_list<BlockId> blocks, ResidualWeight w = {}) {
+    return add_residual(std::move(residual), blocks.begin(), blocks.size(), w);
+  }
   /// Where residuals added to this problem can be built without one heap allocation each
   /// (arena().make<T>(...)); it lives as long as the problem.
   ResidualArena& arena() { return arena_; }
@@ -197,6 +212,11 @@ class Problem {
   /// Re-sets the weight of a residual (e.g. after alpha/gamma are recomputed).
   void set_weight(ResidualId id, const ResidualWeight& w) { residuals_[id].weight = w; }
   const ResidualWeight& weight(ResidualId id) const { return residuals_[id].weight; }
+
+  /// Removes every residual and block and keeps the memory for the next ones: a problem
+  /// rebuilt window after window stops allocating once its sizes repeat. Residuals from the
+  /// arena made before the call are destroyed (and must not be added afterwards).
+  void clear();
 
   /// BlockId registered for this memory, or -1.
   BlockId find_block(const void* memory) const;

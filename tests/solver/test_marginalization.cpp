@@ -62,10 +62,14 @@ LinearWorld make_linear(int n, int m, std::mt19937& rng) {
   return w;
 }
 
-void add_residuals(LinearWorld& w, Problem* P, const std::vector<char>* skip_touching = nullptr) {
+/// The world's residuals (the first max_residuals of them) on its blocks, skipping those
+/// that touch a block flagged in skip_touching.
+void add_residuals(LinearWorld& w, Problem* P, const std::vector<char>* skip_touching = nullptr,
+                   std::size_t max_residuals = std::size_t(-1)) {
   std::vector<BlockId> id;
   for (auto& x : w.x) id.push_back(P->add_vector_block(&x));
-  for (const auto& r : w.res) {
+  for (std::size_t i = 0; i < w.res.size() && i < max_residuals; ++i) {
+    const LinearWorld::Res& r = w.res[i];
     bool skip = false;
     if (skip_touching)
       for (int b : r.blocks) skip |= (*skip_touching)[b] != 0;
@@ -331,6 +335,72 @@ TEST_CASE("A reused Marginalizer gives marginalize()'s prior bit for bit, whatev
       CHECK(prior.add_to(P) == -1);
     } else {
       CHECK(prior.dim() > 0);
+    }
+  }
+}
+
+TEST_CASE("A window chain holding its prior by reference equals one holding copies, bit for bit",
+          "[solver][marginalization]") {
+  // The estimator's sliding window: each problem holds the previous prior by reference
+  // (add_view_to), is rebuilt in place (Problem::clear) and is marginalised by a reused
+  // Marginalizer into that same prior. The reference chain copies the prior into fresh
+  // problems (add_to) and marginalises into a fresh prior. Both evaluation paths: the
+  // Marginalizer's own evaluation (it must read the prior before overwriting it) and the
+  // solver's final linearization.
+  for (const bool from_solver : {false, true}) {
+    INFO((from_solver ? "solver's linearization" : "own evaluation"));
+    std::mt19937 rng(31);
+    const int n = 8;
+    LinearWorld w_copy = make_linear(n, 40, rng);
+    LinearWorld w_view = w_copy;  // same values, own memory
+    PriorFactor prior_copy, prior_view;
+    Marginalizer marginalizer;
+    Problem reused;
+    SolverOptions so;
+    so.max_iterations = 3;
+    so.final_jacobians = true;
+    Solver solver_copy(so), solver_view(so);
+    std::uniform_int_distribution<int> pick(0, 39);
+    for (int window = 0; window < 6; ++window) {
+      INFO("window " << window);
+      // A different number of residuals each window (sizes change), the chain kept whole.
+      const std::size_t count = w_copy.res.size() - std::size_t(pick(rng) % 8);
+      Problem fresh;
+      add_residuals(w_copy, &fresh, nullptr, count);
+      reused.clear();
+      add_residuals(w_view, &reused, nullptr, count);
+      if (window > 0) {
+        REQUIRE(prior_copy.add_to(fresh) >= 0);
+        REQUIRE(prior_view.add_view_to(reused) >= 0);
+      }
+      const Linearization* lin_copy = nullptr;
+      const Linearization* lin_view = nullptr;
+      if (from_solver) {
+        REQUIRE(solver_copy.solve(fresh).usable());
+        REQUIRE(solver_view.solve(reused).usable());
+        lin_copy = solver_copy.final_linearization();
+        lin_view = solver_view.final_linearization();
+        REQUIRE(lin_copy != nullptr);
+        REQUIRE(lin_view != nullptr);
+      }
+      for (int b = 0; b < n; ++b) REQUIRE(w_copy.x[b] == w_view.x[b]);
+      const std::vector<BlockId> remove = {0, 1, 2};
+      MarginalizationResult r_copy, r_view;
+      prior_copy = marginalize(fresh, remove, {}, &r_copy, lin_copy);
+      marginalizer.run(reused, remove, {}, &r_view, lin_view, &prior_view);
+      REQUIRE(r_copy.ok);
+      REQUIRE(r_view.ok);
+      CHECK(r_view.num_residuals_used == r_copy.num_residuals_used);
+      REQUIRE(prior_view.blocks().size() == prior_copy.blocks().size());
+      CHECK(prior_view.jacobian() == prior_copy.jacobian());
+      CHECK(prior_view.r0() == prior_copy.r0());
+      CHECK(prior_view.information() == prior_copy.information());
+      // The next window's x: perturbed alike in both worlds.
+      for (int b = 0; b < n; ++b) {
+        const Eigen::Vector3d d = 0.01 * Eigen::Vector3d::Random();
+        w_copy.x[b] += d;
+        w_view.x[b] += d;
+      }
     }
   }
 }

@@ -239,7 +239,16 @@ Scenario make_scenario(unsigned seed) {
 
 /// Builds the problem over state x (reset to the scenario's initial values). fix_second
 /// also holds knot 1: 6 fewer free dimensions, as a window covering one knot fewer.
-void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = false) {
+/// A residual of type T for P: from P's arena (in_arena) or the heap.
+template <class T, class... Args>
+std::pair<T*, ResidualPtr> make_residual(Problem* P, bool in_arena, Args&&... args) {
+  ResidualPtr r = in_arena ? P->arena().make<T>(std::forward<Args>(args)...)
+                           : ResidualPtr(std::make_unique<T>(std::forward<Args>(args)...));
+  T* t = static_cast<T*>(r.get());
+  return {t, std::move(r)};
+}
+
+void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = false, bool in_arena = false) {
   *x = s.initial;
   BlockId R[kKnots], p[kKnots];
   for (int k = 0; k < kKnots; ++k) {
@@ -258,36 +267,36 @@ void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = fa
   std::size_t ip = 0, id = 0, ii = 0;
   for (int seg = 0; seg < kSegments; ++seg) {
     for (; ip < s.planes.size() && s.plane_seg[ip] == seg; ++ip) {
-      auto r = std::make_unique<PlaneResidual>(s.planes[ip]);
+      auto [r, owner] = make_residual<PlaneResidual>(P, in_arena, s.planes[ip]);
       for (int j = 0; j < 4; ++j) {
         r->R[j] = &x->R[seg + j];
         r->p[j] = &x->p[seg + j];
       }
-      P->add_residual(std::move(r), {R[seg], R[seg + 1], R[seg + 2], R[seg + 3], p[seg], p[seg + 1], p[seg + 2], p[seg + 3]},
+      P->add_residual(std::move(owner), {R[seg], R[seg + 1], R[seg + 2], R[seg + 3], p[seg], p[seg + 1], p[seg + 2], p[seg + 3]},
                       ResidualWeight(w_plane, 0.8, Loss::huber(2.0)));
     }
     for (; id < s.dopplers.size() && s.doppler_seg[id] == seg; ++id) {
-      auto r = std::make_unique<DopplerResidual>(s.dopplers[id]);
+      auto [r, owner] = make_residual<DopplerResidual>(P, in_arena, s.dopplers[id]);
       r->R = &x->R[seg];
       r->p0 = &x->p[seg];
       r->p1 = &x->p[seg + 1];
       r->ba = &x->ba;
-      P->add_residual(std::move(r), {R[seg], p[seg], p[seg + 1], ba}, ResidualWeight(w_dop, 1.0, Loss::cauchy(3.0)));
+      P->add_residual(std::move(owner), {R[seg], p[seg], p[seg + 1], ba}, ResidualWeight(w_dop, 1.0, Loss::cauchy(3.0)));
     }
     for (; ii < s.imus.size() && s.imu_seg[ii] == seg; ++ii) {
-      auto r = std::make_unique<ImuResidual>(s.imus[ii]);
+      auto [r, owner] = make_residual<ImuResidual>(P, in_arena, s.imus[ii]);
       const Eigen::Vector3d* v[5] = {&x->p[seg], &x->p[seg + 1], &x->p[seg + 2], &x->bg, &x->ba};
       for (int j = 0; j < 4; ++j) r->R[j] = &x->R[seg + j];
       for (int k = 0; k < 5; ++k) r->v[k] = v[k];
-      P->add_residual(std::move(r), {R[seg], R[seg + 1], R[seg + 2], R[seg + 3], p[seg], p[seg + 1], p[seg + 2], bg, ba},
+      P->add_residual(std::move(owner), {R[seg], R[seg + 1], R[seg + 2], R[seg + 3], p[seg], p[seg + 1], p[seg + 2], bg, ba},
                       ResidualWeight(w_imu, 1.0, seg % 2 ? Loss::huber(3.0) : Loss::none()));
     }
   }
   auto prior = [&](const Eigen::Vector3d* v, const Eigen::Vector3d& x0, BlockId b, double w) {
-    auto r = std::make_unique<PriorResidual>();
+    auto [r, owner] = make_residual<PriorResidual>(P, in_arena);
     r->x = v;
     r->x0 = x0;
-    P->add_residual(std::move(r), {b}, ResidualWeight(w));
+    P->add_residual(std::move(owner), {b}, ResidualWeight(w));
   };
   prior(&x->bg, Eigen::Vector3d::Zero(), bg, 1e2);
   prior(&x->ba, Eigen::Vector3d::Zero(), ba, 1e2);
@@ -406,6 +415,51 @@ TEST_CASE("A reused Marginalizer allocates only Eigen's eigen-solver workspace o
   CHECK(counts[1].mallocs <= 2);
   CHECK(counts[2].mallocs == counts[1].mallocs);
   CHECK(counts[1].news == 0);
+}
+
+TEST_CASE("A cleared problem is rebuilt without heap allocation and solves as a fresh one", "[solver][alloc]") {
+  // The estimator rebuilds its window problems in place (Problem::clear keeps the block,
+  // residual and id lists, the block index and the arena's chunks). A smaller build in
+  // between must not cost the larger one its memory.
+  const Scenario big = make_scenario(13);
+  Scenario small = big;  // the first half of its LiDAR residuals
+  small.planes.resize(big.planes.size() / 2);
+  small.plane_seg.resize(big.planes.size() / 2);
+  Problem P;
+  State x;
+  AllocCount counts[4];
+  const Scenario* order[4] = {&big, &small, &big, &big};
+  for (int call = 0; call < 4; ++call) {
+    counts[call] = count_allocations([&] {
+      P.clear();
+      build_problem(*order[call], &x, &P, false, true);
+    });
+  }
+  INFO("allocations per build: " << counts[0].mallocs << ", " << counts[1].mallocs << ", " << counts[2].mallocs
+                                 << ", " << counts[3].mallocs);
+  CHECK(counts[0].mallocs > 0);
+  CHECK(counts[1].mallocs == 0);
+  CHECK(counts[2].mallocs == 0);
+  CHECK(counts[3].mallocs == 0);
+  CHECK(P.arena().chunks() >= 1);
+  // The rebuilt problem (arena residuals) solves bit for bit as a fresh one (heap residuals).
+  const SolverOptions o = options(1);
+  State x_fresh;
+  Problem fresh;
+  build_problem(big, &x_fresh, &fresh);
+  REQUIRE(fresh.num_residuals() == P.num_residuals());
+  REQUIRE(fresh.num_blocks() == P.num_blocks());
+  Solver s1(o), s2(o);
+  const SolverResult r_fresh = s1.solve(fresh);
+  const SolverResult r_reused = s2.solve(P);
+  REQUIRE(r_fresh.usable());
+  CHECK(r_reused.final_cost == r_fresh.final_cost);
+  CHECK(same_state(x, x_fresh));
+  // clear() leaves nothing behind.
+  P.clear();
+  CHECK(P.num_blocks() == 0);
+  CHECK(P.num_residuals() == 0);
+  CHECK(P.find_block(x.R[1].data()) == -1);
 }
 
 TEST_CASE("Solves whose size alternates make no heap allocation once both sizes were seen", "[solver][alloc]") {
