@@ -105,6 +105,10 @@ struct Estimator::Impl {
   frontend::VoxelSelector residual_selector;
   frontend::ScanNormalEstimator normal_estimator;
   std::vector<Eigen::Vector3d> map_update_W;  ///< the map update's world points
+  std::vector<Eigen::Vector3f> normal_support_L;  ///< diagnose_scan's deskewed support points
+  // Deskew tables: the diagnosis (beside the association), the residual points, the map
+  // update (beside the marginalisation): one each, as they may run at once.
+  PoseTable deskew_poses, residual_poses, map_poses;
   WorkerArena workers;  ///< Options::num_threads: preprocessing beside RI init, normals
   std::mt19937_64 rng{0x7a11u};
   /// Doppler sign check (DESIGN.md 8 / issue: radar alone cannot tell the sign): its own
@@ -157,7 +161,22 @@ struct Estimator::Impl {
     std::vector<std::optional<frontend::PlaneMatch>> assoc;  ///< per point, its last association
     std::vector<Vector3d> x_assoc;  ///< where each point was last associated
     std::vector<Vector3d> x_W;      ///< the points in world on the current spline
+    frontend::LocalMap::AssociateScratch assoc_scratch;
+    // The re-association rounds' working lists (joint_solve).
+    std::vector<std::size_t> good, good_prev, moved;
+    std::vector<std::size_t> good_solved;  ///< the plane matches of the last problem solved
+    std::vector<Vector3d> x_moved;
+    std::vector<std::optional<frontend::PlaneMatch>> reassoc;
+    /// Empties the lists, keeping their memory (the struct lives across windows).
+    void clear() {
+      possible = false;
+      points.clear();
+      assoc.clear();
+      x_assoc.clear();
+      x_W.clear();
+    }
   };
+  WindowLidar window_lidar;  ///< the current window's; reused window to window
   /// LiDAR preprocessing of the window's span [t_a, t_b) (range crop, voxel filter); the
   /// result lives in `preprocessor` until its next run.
   const std::vector<sensors::LidarPoint>& preprocess(const sensors::LidarScan& scan, double t_a, double t_b,
@@ -170,7 +189,7 @@ struct Estimator::Impl {
   /// visibility gate; within ~0.1 m of each point's own sensor position at walking speed).
   Vector3d lidar_viewpoint(double t_b) const;
   /// L->x_W from L->points on the current spline.
-  void place_residual_points(double t_a, double t_b, WindowLidar* L) const;
+  void place_residual_points(double t_a, double t_b, WindowLidar* L);
   /// Steps 5-6: LOS coverage, alpha and gamma from the diagnosis; the Doppler terms' weight
   /// scale per inlier (1 where the mode or the gate leaves w_R nominal) and their diagnostics.
   std::vector<double> doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
@@ -181,12 +200,12 @@ struct Estimator::Impl {
   /// allows; the fitted noise can drift the yaw-rate bias (README, airfield).
   void warn_gamma_ceiling(const ScanDiagnostics& diag);
   static constexpr int kGammaCeilingWindows = 20;
-  /// Step 7's outcome: the last problem solved, its plane matches (the indices into the
-  /// window's points it holds) and whether every solve was usable.
+  /// Step 7's outcome: the last problem solved, its number of plane matches (their indices
+  /// into the window's points are in WindowLidar::good_solved) and whether every solve was
+  /// usable.
   struct JointSolve {
     solver::Problem* last = nullptr;  ///< one of `problems`
     int matches = 0;
-    std::vector<std::size_t> good_solved;
     bool ok = true;
   };
   /// Step 7: <= association_rounds x lm_iterations_per_round; round 0 uses the association

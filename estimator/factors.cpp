@@ -165,14 +165,12 @@ class AnchorFactor final : public solver::ResidualBlock {
 
 std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, SplitSpline& traj, int s,
                                            bool with_position) {
-  std::vector<solver::BlockId> ids;
-  ids.reserve(with_position ? 8 : 4);
+  BlockList ids;
   spline_blocks(problem, traj, s, with_position, &ids);
-  return ids;
+  return {ids.data(), ids.data() + ids.size()};
 }
 
-void spline_blocks(solver::Problem& problem, SplitSpline& traj, int s, bool with_position,
-                   std::vector<solver::BlockId>* ids) {
+void spline_blocks(solver::Problem& problem, SplitSpline& traj, int s, bool with_position, BlockList* ids) {
   ids->clear();
   for (int k = 0; k < 4; ++k) ids->push_back(problem.add_rotation_block(&traj.rot.cp(s + k)));
   if (with_position)

@@ -6,6 +6,9 @@
 // then the bias - the Jacobian column order of solver::ResidualBlock::evaluate(). Each
 // factory builds its residual in `arena` when given (a problem's arena(), see
 // solver::Problem::add_residual), on the heap otherwise.
+#include <array>
+#include <cassert>
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -18,9 +21,25 @@ namespace trail::estimator {
 /// returns their ids, rotations first.
 std::vector<solver::BlockId> spline_blocks(solver::Problem& problem, spline::SplitSpline& traj,
                                            int s, bool with_position);
-/// The same ids into *ids (cleared first; no allocation once it has the capacity).
-void spline_blocks(solver::Problem& problem, spline::SplitSpline& traj, int s, bool with_position,
-                   std::vector<solver::BlockId>* ids);
+/// A residual's block ids on the stack: a segment's 8 control points and up to two more
+/// (a bias), for solver::Problem::add_residual(residual, ids.data(), ids.size(), w).
+class BlockList {
+ public:
+  static constexpr std::size_t kCapacity = 10;
+  void clear() { size_ = 0; }
+  void push_back(solver::BlockId id) {
+    assert(size_ < kCapacity);
+    ids_[size_++] = id;
+  }
+  const solver::BlockId* data() const { return ids_.data(); }
+  std::size_t size() const { return size_; }
+
+ private:
+  std::array<solver::BlockId, kCapacity> ids_{};
+  std::size_t size_ = 0;
+};
+/// The same ids into *ids (cleared first).
+void spline_blocks(solver::Problem& problem, spline::SplitSpline& traj, int s, bool with_position, BlockList* ids);
 
 solver::ResidualPtr make_gyro_factor(const spline::SplitSpline& traj, double t,
                                      const Eigen::Vector3d& gyro, const Eigen::Vector3d* b_g,

@@ -59,9 +59,15 @@ void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
 Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in, const std::vector<double>& dscale,
                                                          WindowLidar* L, ScanDiagnostics* diag) {
   JointSolve out;
-  std::vector<std::size_t> good, good_prev;
-  std::vector<Eigen::Vector3d> x_moved;
-  std::vector<std::size_t> moved;
+  // Working lists kept in *L across windows (their memory is reused).
+  std::vector<std::size_t>& good = L->good;
+  std::vector<std::size_t>& good_prev = L->good_prev;
+  std::vector<std::size_t>& moved = L->moved;
+  std::vector<Eigen::Vector3d>& x_moved = L->x_moved;
+  std::vector<std::optional<frontend::PlaneMatch>>& re = L->reassoc;
+  good.clear();
+  good_prev.clear();
+  L->good_solved.clear();
   const double move2 = opt.reassociation_move_m * opt.reassociation_move_m;
   for (int round = 0; round < (L->possible ? opt.association_rounds : 1); ++round) {
     bool changed = round == 0;
@@ -77,9 +83,8 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
             moved.push_back(i);
             x_moved.push_back(L->x_W[i]);
           }
-        std::vector<std::optional<frontend::PlaneMatch>> re;
         const Vector3d view = lidar_viewpoint(in.t_b);
-        workers.execute([&] { re = map.associate(x_moved, workers.threads(), view); });
+        workers.execute([&] { map.associate(x_moved, &re, &L->assoc_scratch, workers.threads(), view); });
         for (std::size_t k = 0; k < moved.size(); ++k) {
           auto& old = L->assoc[moved[k]];
           const bool same = old.has_value() == re[k].has_value() &&
@@ -120,7 +125,10 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
     }
     out.last = &P;
     out.matches = round_matches;
-    out.good_solved = round_matches > 0 ? good : std::vector<std::size_t>{};
+    if (round_matches > 0)
+      L->good_solved = good;
+    else
+      L->good_solved.clear();
     ++diag->association_rounds;
     if (out.matches == 0) break;  // nothing to re-associate
     if (r.converged() && r.iterations <= 1) break;

@@ -46,7 +46,8 @@ void Estimator::Impl::insert_scan_into_map(const std::vector<sensors::LidarPoint
   std::vector<Eigen::Vector3d>& pts_W = map_update_W;
   pts_W.clear();
   pts_W.reserve(base.size());
-  const PoseTable poses(*traj, t_a, t_b);
+  PoseTable& poses = map_poses;
+  poses.reset(*traj, t_a, t_b);
   for (const auto& pt : base) pts_W.push_back(poses.world(pt.t, T_I_L, pt.p_L.cast<double>()));
   map.insert(pts_W, lidar_viewpoint(t_b));
 }
@@ -55,8 +56,9 @@ Vector3d Estimator::Impl::lidar_viewpoint(double t_b) const {
   return traj->pos.position(t_b) + traj->rot.rotation(t_b) * T_I_L.t;
 }
 
-void Estimator::Impl::place_residual_points(double t_a, double t_b, WindowLidar* L) const {
-  const PoseTable poses(*traj, t_a, t_b);
+void Estimator::Impl::place_residual_points(double t_a, double t_b, WindowLidar* L) {
+  PoseTable& poses = residual_poses;
+  poses.reset(*traj, t_a, t_b);
   L->x_W.resize(L->points.size());
   for (std::size_t i = 0; i < L->points.size(); ++i) L->x_W[i] = poses.world(L->points[i].t, T_I_L, L->points[i].p_L);
 }
@@ -65,7 +67,7 @@ void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<
                                            const std::vector<std::optional<frontend::PlaneMatch>>& matches,
                                            const std::vector<std::size_t>& which) {
   int seg_prev = -1;
-  std::vector<solver::BlockId> seg_blocks;
+  BlockList seg_blocks;
   for (std::size_t i : which) {
     const int s = traj->rot.segment(points[i].t).s;
     if (s != seg_prev) {
@@ -74,7 +76,7 @@ void Estimator::Impl::add_plane_residuals(solver::Problem& P, const std::vector<
     }
     P.add_residual(make_point_plane_factor(*traj, points[i].t, T_I_L, points[i].p_L, matches[i]->n_W,
                                            matches[i]->q_W, &P.arena()),
-                   seg_blocks,
+                   seg_blocks.data(), seg_blocks.size(),
                    solver::ResidualWeight(weights.lidar, 1.0, solver::Loss::huber(opt.lidar_huber_scale)));
   }
 }

@@ -191,28 +191,26 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
                                          const std::vector<double>* doppler_scale) {
   const solver::BlockId id_bg = P.add_vector_block(&bg);
   const solver::BlockId id_ba = P.add_vector_block(&ba);
-  std::vector<solver::BlockId> rot, all;  // block lists, refilled per residual
-  rot.reserve(9);
-  all.reserve(9);
+  BlockList rot, all;  // block lists, refilled per residual
   for (const auto* m : w.imu) {
     const int s = traj->rot.segment(m->t).s;
     spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
-    P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg, &P.arena()), rot,
+    P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg, &P.arena()), rot.data(), rot.size(),
                    solver::ResidualWeight(weights.gyro));
     spline_blocks(P, *traj, s, true, &all);
     all.push_back(id_ba);
-    P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba, &P.arena()), all,
+    P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(weights.accel));
   }
   for (const GapSample& gs : w.gaps) {
     const int s = traj->rot.segment(gs.t).s;
     spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
-    P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg, &P.arena()), rot,
+    P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg, &P.arena()), rot.data(), rot.size(),
                    solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
     spline_blocks(P, *traj, s, true, &all);
-    P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all,
+    P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
   }
   if (w.radar_on) {
@@ -227,7 +225,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         spline_blocks(P, *traj, s, true, &all);
         P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, w.dop[j].l_R, w.dop[j].doppler,
                                            &P.arena()),
-                       all,
+                       all.data(), all.size(),
                        solver::ResidualWeight(w_d, sc,
                                               solver::Loss::cauchy(opt.doppler_cauchy_scale)));
         if (!eiv) continue;
@@ -239,7 +237,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         // negative weight, so no new Jacobian is needed.
         for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
                                                       opt.doppler_los_sigma_az_rad))
-          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()), all,
+          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()), all.data(), all.size(),
                          solver::ResidualWeight(w_d, -sc));
       }
     }
@@ -301,9 +299,11 @@ frontend::Degeneracy Estimator::Impl::diagnose_scan(const std::vector<sensors::L
   // would take of the whole set (an identity stride on this subset).
   const std::size_t n_base = base.size();
   const std::size_t n_sup = frontend::capCount(n_base, std::size_t(opt.max_normal_support));
-  std::vector<Eigen::Vector3f> p_Lb;
+  std::vector<Eigen::Vector3f>& p_Lb = normal_support_L;
+  p_Lb.clear();
   p_Lb.reserve(n_sup);
-  const PoseTable ri_poses(*traj, t_a, t_b);
+  PoseTable& ri_poses = deskew_poses;
+  ri_poses.reset(*traj, t_a, t_b);
   for (std::size_t i = 0; i < n_sup; ++i) {
     const auto& pt = base[frontend::capIndex(i, n_base, n_sup)];
     const Vector3d x_W = ri_poses.world(pt.t, T_I_L, pt.p_L.cast<double>());
@@ -452,7 +452,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.
-  WindowLidar L;
+  WindowLidar& L = window_lidar;
+  L.clear();
   L.possible = scan && !first && !map.empty() && opt.mode != Mode::kRio;
   const std::vector<sensors::LidarPoint>* base_ptr = nullptr;
   auto preprocess_scan = [&] {
@@ -496,7 +497,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     if (!L.possible) return;
     const auto t_as = Clock::now();
     place_residual_points(t_a, t_b, &L);
-    L.assoc = map.associate(L.x_W, workers.threads(), lidar_viewpoint(t_b));
+    map.associate(L.x_W, &L.assoc, &L.assoc_scratch, workers.threads(), lidar_viewpoint(t_b));
     L.x_assoc = L.x_W;
     diag.ms_association += ms_since(t_as);
   };
@@ -539,7 +540,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     solver::Problem& Pn = problems[kNominalProblem];
     Pn.clear();
     add_base_residuals(Pn, inputs, nullptr);
-    add_plane_residuals(Pn, L.points, L.assoc, js.good_solved);
+    add_plane_residuals(Pn, L.points, L.assoc, L.good_solved);
     last = &Pn;
     lin = nullptr;  // evaluated by the marginalisation itself
   }

@@ -166,6 +166,10 @@ void WorkerArena::run_pair(const std::function<void()>& background, const std::f
 }
 
 PoseTable::PoseTable(const spline::SplitSpline& traj, double t0, double t1, double step_s) {
+  reset(traj, t0, t1, step_s);
+}
+
+void PoseTable::reset(const spline::SplitSpline& traj, double t0, double t1, double step_s) {
   const double span = std::max(t1 - t0, 0.0);
   n_ = std::max(1, int(std::ceil(span / step_s)));
   const double step = span > 0 ? span / n_ : 1.0;

@@ -102,7 +102,10 @@ class WorkerArena {
 
 class PoseTable {
  public:
+  PoseTable() = default;  ///< empty: reset() before world()
   PoseTable(const spline::SplitSpline& traj, double t0, double t1, double step_s = 0.002);
+  /// Re-tabulates [t0, t1] on traj, keeping the table's memory.
+  void reset(const spline::SplitSpline& traj, double t0, double t1, double step_s = 0.002);
   /// x_W of a point p_L of the sensor with extrinsic T (body <- sensor) at time t.
   Eigen::Vector3d world(double t, const spline::Extrinsic& T, const Eigen::Vector3d& p_L) const;
 

@@ -296,10 +296,21 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W,
 
 std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W, int num_threads,
                                                            const std::optional<Eigen::Vector3d>& viewpoint_W) const {
-  std::vector<std::optional<PlaneMatch>> out(x_W.size());
+  std::vector<std::optional<PlaneMatch>> out;
+  AssociateScratch scratch;
+  associate(x_W, &out, &scratch, num_threads, viewpoint_W);
+  return out;
+}
+
+void LocalMap::associate(const std::vector<Eigen::Vector3d>& x_W, std::vector<std::optional<PlaneMatch>>* out_ptr,
+                         AssociateScratch* scratch, int num_threads,
+                         const std::optional<Eigen::Vector3d>& viewpoint_W) const {
+  std::vector<std::optional<PlaneMatch>>& out = *out_ptr;
+  out.assign(x_W.size(), std::nullopt);
   // Visit the queries in cell-key order (z, y, x major to minor) so consecutive searches
   // touch the same cells.
-  std::vector<std::pair<Key, std::size_t>> order(x_W.size());
+  std::vector<std::pair<Key, std::size_t>>& order = scratch->order;
+  order.resize(x_W.size());
   for (std::size_t i = 0; i < x_W.size(); ++i)
     order[i] = {x_W[i].allFinite() ? pack(cellIndex(x_W[i])) : Key{0}, i};
   std::sort(order.begin(), order.end());
@@ -308,13 +319,12 @@ std::vector<std::optional<PlaneMatch>> LocalMap::associate(const std::vector<Eig
   };
   if (num_threads <= 1 || order.size() < 128) {
     run(0, order.size());
-    return out;
+    return;
   }
   // TBB workers of the caller's arena (the estimator's: num_threads); contiguous chunks of
   // the key-ordered queries keep each thread on neighbouring cells.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 64),
                     [&](const tbb::blocked_range<std::size_t>& r) { run(r.begin(), r.end()); });
-  return out;
 }
 
 std::vector<Eigen::Vector3d> LocalMap::points() const {

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "frontend/voxel_key.hpp"
@@ -84,6 +85,15 @@ class LocalMap {
   /// serial one); queries are visited in cell order.
   std::vector<std::optional<PlaneMatch>> associate(const std::vector<Eigen::Vector3d>& x_W, int num_threads = 1,
                                                    const std::optional<Eigen::Vector3d>& viewpoint_W = std::nullopt) const;
+  /// Working memory of the batch associate() below, kept by the caller (one per caller).
+  struct AssociateScratch {
+    std::vector<std::pair<std::uint64_t, std::size_t>> order;
+  };
+  /// The batch associate() into *out (resized to x_W.size()): with *out and *scratch kept
+  /// across calls, no heap allocation once their sizes have been seen.
+  void associate(const std::vector<Eigen::Vector3d>& x_W, std::vector<std::optional<PlaneMatch>>* out,
+                 AssociateScratch* scratch, int num_threads = 1,
+                 const std::optional<Eigen::Vector3d>& viewpoint_W = std::nullopt) const;
 
   /// All stored points (copy; for tests, visualisation).
   std::vector<Eigen::Vector3d> points() const;

@@ -121,8 +121,10 @@ const ScanNormals& ScanNormalEstimator::run(const std::vector<Eigen::Vector3f>& 
   // Each sample's fit is independent and lands in its own slot, so the parallel loop and
   // the serial one give the same normals in the same order.
   auto fit_range = [&](std::size_t begin, std::size_t end) {
-    std::vector<std::size_t> idx;
-    std::vector<float> d2;
+    // Neighbour lists per thread (the loop may run on any of the arena's threads): no heap
+    // allocation once each thread has seen k.
+    thread_local std::vector<std::size_t> idx;
+    thread_local std::vector<float> d2;
     idx.reserve(options.k);
     d2.reserve(options.k);
     for (std::size_t i = begin; i < end; ++i) I.fits[i].ok = Impl::fit(I.grid, I.samples[i], options, &idx, &d2, &I.fits[i]);
@@ -178,12 +180,12 @@ Degeneracy diagnoseDegeneracy(const std::vector<Eigen::Vector3d>& normals_L, con
   if (normals_L.size() < options.min_normals || !(l1 > 0.0)) return out;  // no LiDAR geometry
   out.valid = true;
   // Eq. (Ud-definition); k = 1 never qualifies (l1 > tau l1), so d <= 2.
-  std::vector<int> weak;
+  int weak[2];
+  out.d = 0;
   for (int k = 1; k < 3; ++k)
-    if (out.lambda(k) <= options.tau * l1) weak.push_back(k);
-  out.d = static_cast<int>(weak.size());
+    if (out.lambda(k) <= options.tau * l1) weak[out.d++] = k;
   out.U_d.resize(3, out.d);
-  for (int i = 0; i < out.d; ++i) out.U_d.col(i) = out.V.col(weak[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < out.d; ++i) out.U_d.col(i) = out.V.col(weak[i]);
   out.sphericity = sphericity(out.lambda);
   out.gamma_raw = 1.0 / std::max(out.sphericity, options.sphericity_floor);
   return out;
