@@ -55,6 +55,17 @@ struct GapSample {
   double t;
   Eigen::Vector3d gyro;
 };
+
+/// The window's IMU samples, half-open [t_a, t_b), and the pseudo-samples that bridge its
+/// gaps: samples farther apart than imu_gap_s (counting the samples just outside the
+/// window) get one every 10 ms, otherwise those control points are free along any
+/// direction LiDAR and radar leave weak.
+struct ImuWindow {
+  std::vector<const sensors::ImuSample*> samples;
+  std::vector<GapSample> gaps;
+  double gap_total_s = 0.0;  ///< length of the window covered by gaps
+  std::vector<const sensors::ImuSample*> sequence;  ///< working list: samples and the one before
+};
 }  // namespace detail
 struct Estimator::Impl {
   Options opt;
@@ -177,6 +188,19 @@ struct Estimator::Impl {
     }
   };
   WindowLidar window_lidar;  ///< the current window's; reused window to window
+  detail::ImuWindow imu_window;  ///< the current window's IMU samples; reused
+  std::vector<solver::BlockId> marginalise_remove;  ///< marginalise_window's list; reused
+  /// filter_radar's and doppler_scales' results and working memory, reused window to window.
+  struct RadarScratch {
+    std::vector<DopplerObs> dop;
+    frontend::RadarFilterResult filtered;
+    std::vector<sensors::RadarFrame> frames;  ///< the window's radar frames
+  } radar_scratch;
+  struct WeightsScratch {
+    std::vector<Eigen::Vector3d> los;
+    frontend::RadarWeights weights;
+    std::vector<double> scale;
+  } weights_scratch;
   /// LiDAR preprocessing of the window's span [t_a, t_b) (range crop, voxel filter); the
   /// result lives in `preprocessor` until its next run.
   const std::vector<sensors::LidarPoint>& preprocess(const sensors::LidarScan& scan, double t_a, double t_b,
@@ -192,8 +216,9 @@ struct Estimator::Impl {
   void place_residual_points(double t_a, double t_b, WindowLidar* L);
   /// Steps 5-6: LOS coverage, alpha and gamma from the diagnosis; the Doppler terms' weight
   /// scale per inlier (1 where the mode or the gate leaves w_R nominal) and their diagnostics.
-  std::vector<double> doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
-                                     frontend::Mode wmode, ScanDiagnostics* diag) const;
+  /// The result lives in weights_scratch until the next call.
+  const std::vector<double>& doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
+                                            frontend::Mode wmode, ScanDiagnostics* diag);
   /// A note, once per run, when gamma has been applied near its ceiling 1/sphericity_floor
   /// (at least half of it) for kGammaCeilingWindows windows in a row: the scan's normals are nearly parallel
   /// (flat ground alone), and at that gain the Doppler terms claim far more than their noise
@@ -224,7 +249,8 @@ struct Estimator::Impl {
                           ScanDiagnostics* diag);
   /// The window's radar inliers (DESIGN.md 5 step 2); counts go to diag, a re-acquisition
   /// by RANSAC after a locked-out gate to *gate_note.
-  std::vector<DopplerObs> filter_radar(const std::vector<sensors::RadarFrame>& frames,
+  /// The result lives in radar_scratch until the next call.
+  const std::vector<DopplerObs>& filter_radar(const std::vector<sensors::RadarFrame>& frames,
                                        const std::vector<const sensors::ImuSample*>& imu_w,
                                        ScanDiagnostics* diag, std::string* gate_note);
 

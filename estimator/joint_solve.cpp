@@ -10,17 +10,20 @@ namespace trail::estimator {
 
 using namespace detail;
 
-std::vector<double> Estimator::Impl::doppler_scales(const frontend::Degeneracy& deg, const std::vector<DopplerObs>& dop,
-                                                    frontend::Mode wmode, ScanDiagnostics* diag) const {
-  std::vector<Eigen::Vector3d> los;
-  los.reserve(dop.size());
+const std::vector<double>& Estimator::Impl::doppler_scales(const frontend::Degeneracy& deg,
+                                                           const std::vector<DopplerObs>& dop, frontend::Mode wmode,
+                                                           ScanDiagnostics* diag) {
+  std::vector<Eigen::Vector3d>& los = weights_scratch.los;
+  los.clear();
   for (const auto& o : dop) los.push_back(o.l_R);
   frontend::WeightOptions wo;
   wo.eta = opt.eta;
   wo.max_cond_M = opt.cond_max;
   wo.gamma_max = opt.gamma_max;
-  const frontend::RadarWeights rw = frontend::computeRadarWeights(deg, R_L_R, los, wo);
-  std::vector<double> dscale(dop.size(), 1.0);
+  frontend::RadarWeights& rw = weights_scratch.weights;
+  frontend::computeRadarWeights(deg, R_L_R, los, wo, &rw);
+  std::vector<double>& dscale = weights_scratch.scale;
+  dscale.assign(dop.size(), 1.0);
   for (std::size_t j = 0; j < dop.size(); ++j) dscale[j] = rw.scale(wmode, j);
   diag->gamma_raw = deg.valid ? rw.gamma_raw : 1.0;
   diag->gamma_applied = (wmode == frontend::Mode::gamma || wmode == frontend::Mode::full) ? rw.gamma_applied : 1.0;

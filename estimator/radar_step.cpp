@@ -77,7 +77,7 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
 // DESIGN.md 5 step 2 (a deliberate refinement of the paper): keep a detection when its
 // Doppler is within delta_v of v_R predicted on the IMU-propagated spline at the frame's
 // own time; RANSAC ego-velocity when no usable prediction exists.
-std::vector<Estimator::Impl::DopplerObs> Estimator::Impl::filter_radar(
+const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
     const std::vector<sensors::RadarFrame>& frames, const std::vector<const sensors::ImuSample*>& imu_w,
     ScanDiagnostics* diag, std::string* gate_note) {
   const bool use_radar_mode = opt.mode != Mode::kLio;
@@ -88,16 +88,20 @@ std::vector<Estimator::Impl::DopplerObs> Estimator::Impl::filter_radar(
   constexpr int kGateLockout = 3;
   const bool gate_locked =
       gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned;
-  std::vector<DopplerObs> dop;
+  std::vector<DopplerObs>& dop = radar_scratch.dop;
+  dop.clear();
   for (const auto& f : frames) {
     diag->radar_points += int(f.detections.size());
-    frontend::RadarFilterResult fr;
+    frontend::RadarFilterResult& fr = radar_scratch.filtered;
+    fr.inliers.clear();
+    fr.los_R.clear();
+    fr.num_invalid = fr.num_outliers = 0;
     if (velocity_prior_ok && traj->contains(f.t) && !gate_locked) {
       frontend::RadarFilterOptions ro;
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
       if (!sign_check_done) check_doppler_sign(f, imu_w);
-      fr = frontend::filterByVelocity(f.detections, v_pred, ro);
+      frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
     } else {
       frontend::EgoVelocityOptions eo;
       eo.inlier_threshold_mps = opt.ransac_threshold_mps;

@@ -20,18 +20,13 @@ namespace {
 /// residual of window k touches a control point an earlier window marginalised.
 bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
 
-/// The window's IMU samples, half-open [t_a, t_b), and the pseudo-samples that bridge its
-/// gaps: samples farther apart than imu_gap_s (counting the samples just outside the
-/// window) get one every 10 ms, otherwise those control points are free along any
-/// direction LiDAR and radar leave weak.
-struct ImuWindow {
-  std::vector<const sensors::ImuSample*> samples;
-  std::vector<GapSample> gaps;
-  double gap_total_s = 0.0;  ///< length of the window covered by gaps
-};
-
-ImuWindow collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, double t_b, double imu_gap_s) {
-  ImuWindow w;
+/// Fills *out (ImuWindow, estimator_impl.hpp) for [t_a, t_b), keeping its memory.
+void collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, double t_b, double imu_gap_s,
+                        ImuWindow* out) {
+  ImuWindow& w = *out;
+  w.samples.clear();
+  w.gaps.clear();
+  w.gap_total_s = 0.0;
   for (const auto& m : imu)
     if (in_span(m.t, t_a, t_b)) w.samples.push_back(&m);
   const sensors::ImuSample* before = nullptr;
@@ -43,7 +38,8 @@ ImuWindow collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t
       break;
     }
   }
-  std::vector<const sensors::ImuSample*> seq;
+  std::vector<const sensors::ImuSample*>& seq = w.sequence;
+  seq.clear();
   if (before) seq.push_back(before);
   seq.insert(seq.end(), w.samples.begin(), w.samples.end());
   auto add_gap = [&](double g0, double g1, const Vector3d& gyro) {
@@ -58,7 +54,6 @@ ImuWindow collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t
     if (seq[i]->t - seq[i - 1]->t > imu_gap_s) add_gap(seq[i - 1]->t, seq[i]->t, seq[i - 1]->gyro);
   const double t_next = after ? after->t : t_b;
   if (!seq.empty() && t_next - seq.back()->t > imu_gap_s) add_gap(seq.back()->t, t_next, seq.back()->gyro);
-  return w;
 }
 
 /// DESIGN.md 5 "Degraded input": the mode the window ran in and, when degraded, its status
@@ -163,6 +158,7 @@ void Estimator::Impl::extend_spline(double t_a, double t_b) {
   std::size_t n_needed = traj->size();
   while (traj->t0() + (double(n_needed) - 3.0) * traj->dt() <= t_b) ++n_needed;
   std::vector<double> times;
+  times.reserve(n_needed > first_free ? n_needed - first_free : 0);
   for (std::size_t i = first_free; i < n_needed; ++i)
     times.push_back(std::max(t_a, traj->t0() + (double(i) - 1.0) * traj->dt()));
   const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times);
@@ -342,7 +338,8 @@ void Estimator::Impl::marginalise_window(const solver::Problem& last, const solv
     if (d == ba.data()) { *tag = {BlockTag::kBa, 0}; return true; }
     return false;
   };
-  std::vector<solver::BlockId> remove;
+  std::vector<solver::BlockId>& remove = marginalise_remove;
+  remove.clear();
   for (std::size_t id = 0; id < last.num_blocks(); ++id) {
     BlockTag tag{BlockTag::kRot, 0};
     const bool known = classify(last.block_data(solver::BlockId(id)), &tag);
@@ -432,11 +429,13 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const int s_a = traj->rot.segment(t_a).s;
 
   // Window data, half-open [t_a, t_b).
-  const ImuWindow iw = collect_imu_window(imu, t_a, t_b, opt.imu_gap_s);
+  const ImuWindow& iw = imu_window;
+  collect_imu_window(imu, t_a, t_b, opt.imu_gap_s, &imu_window);
   const std::vector<const sensors::ImuSample*>& imu_w = iw.samples;
   const std::vector<GapSample>& gap_samples = iw.gaps;
 
-  std::vector<sensors::RadarFrame> frames;
+  std::vector<sensors::RadarFrame>& frames = radar_scratch.frames;
+  frames.clear();
   while (!radar.empty() && radar.front().t < t_b) {
     if (radar.front().t >= t_a) frames.push_back(std::move(radar.front()));
     radar.pop_front();
@@ -445,7 +444,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // 2. Radar outlier filter.
   std::string gate_note;
-  const std::vector<DopplerObs> dop = filter_radar(frames, imu_w, &diag, &gate_note);
+  const std::vector<DopplerObs>& dop = filter_radar(frames, imu_w, &diag, &gate_note);
   const bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
 
   const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
@@ -516,7 +515,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // 5-6. LOS coverage and weights, computed once after RI initialisation.
   const auto t_w = Clock::now();
-  const std::vector<double> dscale = doppler_scales(deg, dop, wmode, &diag);
+  const std::vector<double>& dscale = doppler_scales(deg, dop, wmode, &diag);
   const double ms_pre_all = ms_since(t_pre);
   diag.ms_reweight = ms_rw_normals + ms_since(t_w);
   warn_gamma_ceiling(diag);  // bookkeeping, not reweighting time

@@ -39,6 +39,17 @@ bool lineOfSight(const sensors::RadarDetection& det, double min_range_m, Eigen::
 RadarFilterResult filterByVelocity(const std::vector<sensors::RadarDetection>& detections,
                                    const Eigen::Vector3d& v_pred_R, const RadarFilterOptions& options) {
   RadarFilterResult out;
+  filterByVelocity(detections, v_pred_R, options, &out);
+  return out;
+}
+
+void filterByVelocity(const std::vector<sensors::RadarDetection>& detections, const Eigen::Vector3d& v_pred_R,
+                      const RadarFilterOptions& options, RadarFilterResult* out_ptr) {
+  RadarFilterResult& out = *out_ptr;
+  out.inliers.clear();
+  out.los_R.clear();
+  out.num_invalid = 0;
+  out.num_outliers = 0;
   out.inliers.reserve(detections.size());
   out.los_R.reserve(detections.size());
   for (std::size_t j = 0; j < detections.size(); ++j) {
@@ -55,7 +66,6 @@ RadarFilterResult filterByVelocity(const std::vector<sensors::RadarDetection>& d
       ++out.num_outliers;
     }
   }
-  return out;
 }
 
 namespace {

@@ -33,6 +33,9 @@ bool lineOfSight(const sensors::RadarDetection& detection, double min_range_m,
 RadarFilterResult filterByVelocity(const std::vector<sensors::RadarDetection>& detections,
                                    const Eigen::Vector3d& v_pred_R,
                                    const RadarFilterOptions& options = {});
+/// The same into *out (cleared first; its vectors keep their memory across calls).
+void filterByVelocity(const std::vector<sensors::RadarDetection>& detections, const Eigen::Vector3d& v_pred_R,
+                      const RadarFilterOptions& options, RadarFilterResult* out);
 
 struct EgoVelocityOptions {
   std::size_t iterations = 100;     ///< RANSAC minimal-set draws

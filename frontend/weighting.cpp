@@ -52,24 +52,40 @@ double RadarWeights::scale(Mode mode, std::size_t j) const {
 RadarWeights computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R_L_R,
                                  const std::vector<Eigen::Vector3d>& los_R, const WeightOptions& options) {
   RadarWeights w;
+  computeRadarWeights(deg, R_L_R, los_R, options, &w);
+  return w;
+}
+
+void computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R_L_R, const std::vector<Eigen::Vector3d>& los_R,
+                         const WeightOptions& options, RadarWeights* out) {
+  RadarWeights& w = *out;  // every field set below; the vectors keep their memory
   w.lidar_valid = deg.valid;
   w.d = deg.valid ? deg.d : 0;
   w.lambda = deg.lambda;
-  w.U_d = deg.valid ? deg.U_d : Eigen::Matrix<double, 3, Eigen::Dynamic>(3, 0);
+  if (deg.valid)
+    w.U_d = deg.U_d;
+  else
+    w.U_d.resize(3, 0);
   w.sphericity = deg.sphericity;
   w.gamma_raw = deg.gamma_raw;
+  w.coverage_ok = false;
+  w.gate_on = false;
+  w.gamma_applied = 1.0;
+  w.alpha_min = w.alpha_mean = w.alpha_max = 1.0;
   const std::size_t q = los_R.size();
-  w.alpha.assign(q, 1.0);
   w.cond_M = std::numeric_limits<double>::quiet_NaN();
-  if (w.d == 0 || q == 0) return w;
+  auto unit_alpha = [&] { w.alpha.assign(q, 1.0); };
+  if (w.d == 0 || q == 0) return unit_alpha();
 
-  // Eq. (zj_def) z_j = U_d^T R_L_R l_j; a_j = |z_j|^2, Eq. (alignment-score); M, Eq. (M_def).
-  // d <= 2: fixed-capacity matrices, no heap allocation per detection.
+  // Eq. (zj_def) z_j = U_d^T R_L_R l_j; a_j = |z_j|^2, Eq. (alignment-score), held in alpha
+  // until the weights replace it; M, Eq. (M_def). d <= 2: fixed-capacity matrices, no heap
+  // allocation per detection.
   using Pd = Eigen::Matrix<double, Eigen::Dynamic, 3, 0, 2, 3>;
   using Zd = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2, 1>;
   using Md = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 2, 2>;
   const Pd P = w.U_d.transpose() * R_L_R;  // d x 3
-  std::vector<double> a(q);
+  std::vector<double>& a = w.alpha;
+  a.resize(q);
   Md M = Md::Zero(w.d, w.d);
   for (std::size_t j = 0; j < q; ++j) {
     const Zd z = P * los_R[j];
@@ -90,7 +106,7 @@ RadarWeights computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R
     w.coverage_ok = w.cond_M < options.max_cond_M;
   }
   w.gate_on = w.coverage_ok;  // d > 0 here
-  if (!w.gate_on) return w;
+  if (!w.gate_on) return unit_alpha();
 
   w.gamma_applied = options.gamma_max > 0.0 ? std::min(w.gamma_raw, options.gamma_max) : w.gamma_raw;
   // Eq. (exp-weights), shifted by max a for overflow safety (the shift cancels).
@@ -111,7 +127,6 @@ RadarWeights computeRadarWeights(const Degeneracy& deg, const Eigen::Matrix3d& R
     acc += x;
   }
   w.alpha_mean = acc / double(q);
-  return w;
 }
 
 }  // namespace trail::frontend

@@ -57,5 +57,9 @@ struct RadarWeights {
 RadarWeights computeRadarWeights(const Degeneracy& degeneracy, const Eigen::Matrix3d& R_L_R,
                                  const std::vector<Eigen::Vector3d>& los_R,
                                  const WeightOptions& options = {});
+/// The same into *out (every field overwritten; its vectors keep their memory across calls).
+void computeRadarWeights(const Degeneracy& degeneracy, const Eigen::Matrix3d& R_L_R,
+                         const std::vector<Eigen::Vector3d>& los_R, const WeightOptions& options,
+                         RadarWeights* out);
 
 }  // namespace trail::frontend

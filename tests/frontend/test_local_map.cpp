@@ -235,6 +235,20 @@ TEST_CASE("plane association on a synthetic plane", "[frontend][map]") {
     if (par[i]) CHECK(par[i]->n_W == matches[i]->n_W);
     if (threaded[i]) CHECK(threaded[i]->q_W == matches[i]->q_W);
   }
+
+  // The batch into a caller's vector and scratch, reused over a larger, a smaller and an
+  // empty batch (stale entries must not survive): the same answers.
+  std::vector<std::optional<PlaneMatch>> into(500, PlaneMatch{});
+  LocalMap::AssociateScratch scratch;
+  for (const std::size_t n : {queries.size(), std::size_t(37), std::size_t(0), queries.size()}) {
+    const std::vector<Eigen::Vector3d> sub(queries.begin(), queries.begin() + std::ptrdiff_t(n));
+    map.associate(sub, &into, &scratch, n == 37 ? 2 : 1);
+    REQUIRE(into.size() == n);
+    for (std::size_t i = 0; i < n; ++i) {
+      REQUIRE(into[i].has_value() == matches[i].has_value());
+      if (into[i]) CHECK(into[i]->q_W == matches[i]->q_W);
+    }
+  }
 }
 
 TEST_CASE("plane association rejects non-planar and line neighbourhoods", "[frontend][map]") {

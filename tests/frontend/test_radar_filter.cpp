@@ -60,6 +60,20 @@ TEST_CASE("velocity filter keeps and drops hand cases (sign convention of DESIGN
   CHECK(r.num_invalid == 3);
   REQUIRE(r.los_R.size() == 3);
   CHECK(r.los_R[2].isApprox(Eigen::Vector3d::UnitY()));
+
+  // Into a reused result: after a larger frame, the same answer (nothing stale kept).
+  std::mt19937_64 rng(5);
+  std::vector<bool> outl;
+  const std::vector<RadarDetection> big = simulate(v_pred, 60, 0.3, rng, &outl);
+  RadarFilterResult reused;
+  filterByVelocity(big, v_pred, {}, &reused);
+  CHECK(reused.inliers == filterByVelocity(big, v_pred).inliers);
+  filterByVelocity(d, v_pred, {}, &reused);
+  CHECK(reused.inliers == r.inliers);
+  CHECK(reused.num_outliers == r.num_outliers);
+  CHECK(reused.num_invalid == r.num_invalid);
+  REQUIRE(reused.los_R.size() == r.los_R.size());
+  for (std::size_t k = 0; k < r.los_R.size(); ++k) CHECK(reused.los_R[k] == r.los_R[k]);
 }
 
 TEST_CASE("least-squares ego-velocity recovers an exact velocity and reports failures", "[frontend][radar]") {

@@ -157,3 +157,37 @@ TEST_CASE("gamma_max caps gamma_applied, never gamma_raw; 0 leaves the paper's s
   CHECK_FALSE(o.isValid(&why));
   CHECK(why.find("gamma_max") != std::string::npos);
 }
+
+TEST_CASE("weights into a reused result equal fresh ones whatever came before", "[frontend][weighting]") {
+  // The estimator keeps one RadarWeights across windows; a window with the gate on, one
+  // with it off and one without LiDAR geometry must each read as if computed afresh.
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  Degeneracy invalid;  // no LiDAR geometry
+  std::vector<Eigen::Vector3d> narrow;
+  for (int az = -5; az <= 5; ++az) narrow.push_back(azEl(az, 0));
+  struct Case {
+    Degeneracy deg;
+    std::vector<Eigen::Vector3d> los;
+  };
+  const std::vector<Case> cases = {{makeDeg(2), spreadLos()}, {makeDeg(2), narrow}, {makeDeg(1), {azEl(0, 0), azEl(20, 5)}},
+                                   {invalid, spreadLos()},    {makeDeg(0), narrow}, {makeDeg(2), spreadLos()},
+                                   {makeDeg(1), {}}};
+  RadarWeights reused;
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    INFO("case " << c);
+    const RadarWeights fresh = computeRadarWeights(cases[c].deg, I, cases[c].los);
+    computeRadarWeights(cases[c].deg, I, cases[c].los, {}, &reused);
+    CHECK(reused.lidar_valid == fresh.lidar_valid);
+    CHECK(reused.d == fresh.d);
+    CHECK(reused.U_d == fresh.U_d);
+    CHECK(reused.gamma_raw == fresh.gamma_raw);
+    CHECK(reused.coverage_ok == fresh.coverage_ok);
+    CHECK(reused.gate_on == fresh.gate_on);
+    CHECK(reused.gamma_applied == fresh.gamma_applied);
+    CHECK((reused.cond_M == fresh.cond_M || (std::isnan(reused.cond_M) && std::isnan(fresh.cond_M))));
+    CHECK(reused.alpha == fresh.alpha);
+    CHECK(reused.alpha_min == fresh.alpha_min);
+    CHECK(reused.alpha_mean == fresh.alpha_mean);
+    CHECK(reused.alpha_max == fresh.alpha_max);
+  }
+}
