@@ -183,8 +183,6 @@ MemResult run_memory(const ProfileArgs& a) {
 
 // ---------------------------------------------------------------- event-by-event stream
 
-// ---------------------------------------------------------------- event-by-event stream
-
 StreamResult run_stream(const ProfileArgs& a, bool count) {
   StreamResult s;
   auto sim = make_sim(a.scene, a.seed, a.stream_duration, 0, 0);

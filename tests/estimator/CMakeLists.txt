@@ -3,6 +3,12 @@ trail_add_test(test_estimator
           test_faults.cpp test_fault_matrix.cpp test_determinism.cpp test_window_steps.cpp
           test_doppler_sign.cpp test_model_exact.cpp test_gamma_ceiling.cpp
   LIBS trail_estimator trail_sensors)
+# Its own executable: it replaces the global allocator, which the sanitizers forbid.
+if(NOT TRAIL_SANITIZE)
+  trail_add_test(test_estimator_alloc
+    SOURCES test_estimator_alloc.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_hooks.cpp
+    LIBS trail_estimator trail_sensors)
+endif()
 
 # The real recording in rio mode through `trail_odom run` (issue 7). Its own executable and
 # main: it exits 77 (skipped) with a message when ../shared/data/real/ holds no recording.
