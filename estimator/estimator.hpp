@@ -10,6 +10,11 @@
 // Thread-safety: an Estimator is not thread-safe; feed and read it from one thread (or guard
 // it). Separate Estimator objects share nothing. Internally a window may use up to
 // Options::num_threads TBB worker threads (an arena per Estimator).
+//
+// Memory: a window's working memory (its problems, the prior, the deskew tables, the radar
+// and LiDAR lists) is kept across windows, so once the sizes have been seen a steady-state
+// window makes a few dozen small heap allocations (none inside the solve; measured in
+// trail_bench_profile, bounded by tests/estimator/test_estimator_alloc.cpp).
 #include <cstdint>
 #include <memory>
 #include <string>

@@ -99,11 +99,13 @@ struct Estimator::Impl {
   /// marginalisation rewrites it in place once it has read the problem.
   solver::PriorFactor prior;
   solver::Marginalizer marginalizer;  ///< its working memory, reused window to window
-  /// The window's problems, cleared rather than freed so that their memory is reused: RI
-  /// initialisation, the joint solve's rounds (alternating: the last one solved stays intact
-  /// while the next is built) and the nominal-prior problem of marginalize_doppler_nominal.
-  /// Contents are meaningless outside run_window.
-  enum ProblemSlot { kRiProblem = 0, kJointProblem = 1, kNominalProblem = 3, kNumProblems = 4 };
+  /// The window's problems, cleared rather than freed so that their memory is reused: one
+  /// for RI initialisation and then each joint round in turn (a problem is only needed until
+  /// the next one is built: every round built is solved and becomes the last), one for the
+  /// nominal-prior problem of marginalize_doppler_nominal. One shared problem keeps the
+  /// window's working set as small as fresh allocations did. Contents are meaningless
+  /// outside run_window.
+  enum ProblemSlot { kWindowProblem = 0, kNominalProblem = 1, kNumProblems = 2 };
   std::array<solver::Problem, kNumProblems> problems;
   std::vector<detail::BlockTag> prior_tags;
   bool need_reanchor = false;

@@ -113,7 +113,7 @@ Estimator::Impl::JointSolve Estimator::Impl::joint_solve(const WindowInputs& in,
     const bool has_work = round_matches > 0 || in.radar_on || round == 0;
     if (!has_work) break;  // out.last and out.matches stay those of the previous round
     const auto t_js = Clock::now();
-    solver::Problem& P = problems[kJointProblem + (round & 1)];
+    solver::Problem& P = problems[kWindowProblem];
     P.clear();
     add_base_residuals(P, in, &dscale);
     if (round_matches > 0) add_plane_residuals(P, L->points, L->assoc, good);

@@ -465,7 +465,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   solver::SolverResult ri_result;
   workers.run_pair(preprocess_scan, [&] {
     const auto t_solve = Clock::now();  // with one thread the preprocessing ran first
-    solver::Problem& P = problems[kRiProblem];
+    solver::Problem& P = problems[kWindowProblem];
     P.clear();
     add_base_residuals(P, inputs, nullptr);
     ri_result = solve(P, first ? opt.ri_max_iterations + 4 : opt.ri_max_iterations, diag.scan_id, "ri_init");
