@@ -100,6 +100,7 @@ ResidualArena& ResidualArena::operator=(ResidualArena&& o) noexcept {
   if (this != &o) {
     release();
     chunks_ = std::exchange(o.chunks_, {});
+    current_ = std::exchange(o.current_, 0);
     used_ = std::exchange(o.used_, 0);
   }
   return *this;

@@ -540,3 +540,55 @@ TEST_CASE("Problem: residuals built in its arena solve as heap ones, are destroy
   }
   CHECK(destroyed == 3003);
 }
+
+TEST_CASE("Problem::clear destroys its residuals, keeps the arena's chunks, and a cleared problem moves whole",
+          "[solver][problem]") {
+  // A payload that identifies each residual: pad_[0] = its index, so a residual written over
+  // by a later one shows in the cost.
+  struct Tagged final : ResidualBlock {
+    Tagged(int* destroyed, double tag) : destroyed_(destroyed), tag_(tag) {}
+    ~Tagged() override { ++*destroyed_; }
+    int dim() const override { return 1; }
+    bool evaluate(double* r, double* J) const override {
+      r[0] = tag_;
+      if (J) J[0] = J[1] = J[2] = 0.0;
+      return true;
+    }
+    int* destroyed_;
+    double tag_;
+    std::array<double, 60> pad_{};  // ~0.5 KiB: a 64 KiB chunk holds ~130
+  };
+  auto cost_of = [](int first, int n) {  // 0.5 sum tag^2 over tags first..first+n-1
+    double c = 0.0;
+    for (int i = first; i < first + n; ++i) c += 0.5 * double(i) * double(i);
+    return c;
+  };
+  int destroyed = 0;
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  Problem P;
+  BlockId b = P.add_vector_block(&v);
+  for (int i = 0; i < 400; ++i) P.add_residual(P.arena().make<Tagged>(&destroyed, double(i)), {b});
+  const std::size_t chunks = P.arena().chunks();
+  REQUIRE(chunks >= 3);
+  P.clear();
+  CHECK(destroyed == 400);
+  CHECK(P.num_residuals() == 0);
+  CHECK(P.num_blocks() == 0);
+  CHECK(P.find_block(v.data()) == -1);
+  CHECK(P.arena().chunks() == chunks);  // kept for the next residuals
+  // Rebuilt into the second chunk, then moved: the moved problem's new residuals must go
+  // after the live ones, not over the first chunk's.
+  b = P.add_vector_block(&v);
+  for (int i = 0; i < 200; ++i) P.add_residual(P.arena().make<Tagged>(&destroyed, double(i)), {b});
+  CHECK(P.arena().chunks() == chunks);
+  Problem Q = std::move(P);
+  for (int i = 200; i < 250; ++i) Q.add_residual(Q.arena().make<Tagged>(&destroyed, double(i)), {b});
+  CHECK(Q.num_residuals() == 250);
+  CHECK(Q.evaluate_cost() == Approx(cost_of(0, 250)).epsilon(1e-12));
+  // A rebuild larger than all kept chunks appends new ones.
+  Q.clear();
+  b = Q.add_vector_block(&v);
+  for (int i = 0; i < 600; ++i) Q.add_residual(Q.arena().make<Tagged>(&destroyed, double(i)), {b});
+  CHECK(Q.arena().chunks() > chunks);
+  CHECK(Q.evaluate_cost() == Approx(cost_of(0, 600)).epsilon(1e-12));
+}
