@@ -407,6 +407,34 @@ ScanResult Estimator::Impl::finish_window(double t_a, double t_b, bool first, bo
   return res;
 }
 
+// A scan whose points mostly carry times outside the window cannot be deskewed or used: the
+// usual cause is point times relative to the scan start (a driver's per-point offset) where
+// absolute times on the IMU's clock are expected. Said in the window's message, and once in
+// the run's notes, instead of only "fewer than N plane matches".
+void Estimator::Impl::note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b,
+                                             ScanDiagnostics* diag) {
+  const std::size_t outside = preprocessor.stats().outside_time;
+  if (scan.points.empty() || 2 * outside <= scan.points.size()) return;
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "%zu of %zu LiDAR points have times outside the window [%.3f, %.3f) s and were not used", outside,
+                scan.points.size(), t_a, t_b);
+  prepend_message(&diag->message, buf);
+  if (lidar_time_warned) return;
+  lidar_time_warned = true;
+  const auto [lo, hi] = std::minmax_element(scan.points.begin(), scan.points.end(),
+                                            [](const sensors::LidarPoint& a, const sensors::LidarPoint& b) {
+                                              return a.t < b.t;
+                                            });
+  char note[384];
+  std::snprintf(note, sizeof note,
+                "warning: scan %lld spans [%.3f, %.3f] s but its point times run from %.6g to %.6g s: point "
+                "times must be absolute, on the IMU's clock (relative to the scan start?); the LiDAR goes "
+                "unused while this lasts",
+                static_cast<long long>(scan.id), scan.t_start, scan.t_end, lo->t, hi->t);
+  notes.push_back(note);
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -529,6 +557,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
   classify_window(opt, first, lidar_on, radar_on, &diag);
+  if (scan) note_lidar_point_times(*scan, t_a, t_b, &diag);
 
   // With marginalize_doppler_nominal the prior sees the Doppler terms at the nominal w_R
   // (DESIGN.md 5.8's option): the same residuals at the solved state, scale 1. Only a

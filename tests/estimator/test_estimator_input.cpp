@@ -100,3 +100,46 @@ TEST_CASE("estimator: a scan ending on an IMU tick gets its pose at that tick", 
   CHECK(on_tick > 20);
   CHECK(late == 0);
 }
+
+TEST_CASE("estimator: scans whose point times are relative to the scan start are named as such",
+          "[estimator]") {
+  // A driver's per-point offsets fed where absolute times are expected: every point lies
+  // outside its window. The run goes on radar-inertial, each window says why, the notes say
+  // it once; a correct scan afterwards is used again.
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  sensors::SimOptions so;
+  so.seed = 6;
+  so.duration_s = 5.0;
+  so.lidar_points_per_scan = 2000;
+  sensors::Simulator sim(scene, so);
+  estimator::Estimator est(estimator::Options{}, sim.calibration());
+  std::vector<estimator::ScanResult> out;
+  sensors::SimChunk ch;
+  while (sim.next(&ch)) {
+    for (auto& f : ch.radar) REQUIRE(est.add_radar(std::move(f)).accepted);
+    for (const auto& s : ch.imu) REQUIRE(est.add_imu(s).accepted);
+    if (ch.t_end <= 4.0)  // relative point times until 4 s, absolute after
+      for (auto& p : ch.scan.points) p.t -= ch.scan.t_start;
+    REQUIRE(est.add_lidar(std::move(ch.scan)).accepted);
+    for (auto& r : est.process()) out.push_back(std::move(r));
+  }
+  for (auto& r : est.finish()) out.push_back(std::move(r));
+  int named = 0, named_late = 0, lidar_used_late = 0;
+  for (const auto& r : out) {
+    if (!r.has_pose) continue;
+    CHECK(r.diag.status != "failed");
+    const bool says = r.diag.message.find("LiDAR points have times outside the window") != std::string::npos;
+    if (r.t <= 4.0 && r.diag.status != "startup" && says) ++named;
+    if (r.t > 4.0 + 1e-9 && says) ++named_late;
+    if (r.t > 4.2 && r.diag.plane_matches > 0) ++lidar_used_late;
+  }
+  CHECK(named >= 15);        // every post-start-up window until 4 s
+  CHECK(named_late == 0);    // not once the times are right
+  CHECK(lidar_used_late > 0);
+  int notes = 0;
+  for (const auto& n : est.notes())
+    if (n.find("relative to the scan start") != std::string::npos) ++notes;
+  CHECK(notes == 1);
+}
