@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <limits>
 #include <optional>
@@ -179,6 +180,23 @@ void Estimator::Impl::prune(double t_keep) {
 // ------------------------------------------------------------------------------------
 // Start-up (DESIGN.md section 5: the gauge)
 
+// At a still start the accelerometer reads gravity alone; a magnitude far from the
+// calibration's gravity is a unit or scale error (an accelerometer in g reads ~1), which no
+// bias can absorb. The run goes on (LiDAR and radar still carry it), warned.
+void Estimator::Impl::check_gravity_magnitude(double mean_acc_norm) {
+  const double g = calib.gravity;
+  if (!(g > 0.0) || std::abs(mean_acc_norm / g - 1.0) <= kGravityTolerance) return;
+  const double ratio = mean_acc_norm / g;
+  const char* cause = std::abs(mean_acc_norm - 1.0) < 0.1 ? "accelerometer in g, not m/s^2?"
+                                                          : "accelerometer unit or scale, or the calibration's gravity?";
+  char buf[320];
+  std::snprintf(buf, sizeof buf,
+                "warning: start-up: the still accelerometer reads %.3f m/s^2, gravity is %.3f m/s^2 (%.0f %% off): "
+                "%s The IMU residuals cannot fit that",
+                mean_acc_norm, g, 100.0 * std::abs(ratio - 1.0), cause);
+  notes.push_back(buf);
+}
+
 ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarScan* scan) {
   ScanDiagnostics diag;
   diag.scan_id = scan ? scan->id : 0;
@@ -201,6 +219,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   const bool is_still = still.max_gyro <= opt.still_max_gyro_rads &&
                         still.acc_norm_std <= opt.still_max_acc_std_mps2;
   const Matrix3d R0 = gravity_aligned_rotation(still.mean_acc);
+  if (is_still) check_gravity_magnitude(still.mean_acc.norm());
   bg = is_still ? still.mean_gyro : Vector3d::Zero();
   ba.setZero();
   traj = std::make_unique<spline::SplitSpline>(t0, opt.knot_dt_s);

@@ -227,6 +227,10 @@ struct Estimator::Impl {
   /// (flat ground alone), and at that gain the Doppler terms claim far more than their noise
   /// allows; the fitted noise can drift the yaw-rate bias (README, airfield).
   void warn_gamma_ceiling(const ScanDiagnostics& diag);
+  /// Start-up: a note when the still accelerometer's magnitude is off the calibration's
+  /// gravity by more than kGravityTolerance (relative).
+  void check_gravity_magnitude(double mean_acc_norm);
+  static constexpr double kGravityTolerance = 0.05;
   /// Most of the scan's points outside [t_a, t_b): the window's message says so, and the
   /// notes once (point times relative to the scan start, most likely).
   void note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b, ScanDiagnostics* diag);

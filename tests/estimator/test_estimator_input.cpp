@@ -3,6 +3,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "estimator/estimator.hpp"
 #include "sensors/simulator.hpp"
@@ -142,4 +143,47 @@ TEST_CASE("estimator: scans whose point times are relative to the scan start are
   for (const auto& n : est.notes())
     if (n.find("relative to the scan start") != std::string::npos) ++notes;
   CHECK(notes == 1);
+}
+
+TEST_CASE("estimator: an accelerometer in g is named at start-up; a correct one is not", "[estimator]") {
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  auto run = [&](double acc_scale) {
+    sensors::SimOptions so;
+    so.seed = 8;
+    so.duration_s = 3.0;
+    so.lidar_points_per_scan = 2000;
+    sensors::Simulator sim(scene, so);
+    estimator::Estimator est(estimator::Options{}, sim.calibration());
+    sensors::SimChunk ch;
+    int poses = 0;
+    while (sim.next(&ch)) {
+      for (auto& f : ch.radar) est.add_radar(std::move(f));
+      for (auto s : ch.imu) {
+        s.acc *= acc_scale;
+        REQUIRE(est.add_imu(s).accepted);
+      }
+      est.add_lidar(std::move(ch.scan));
+      for (const auto& r : est.process()) poses += r.has_pose && r.diag.status != "failed" ? 1 : 0;
+    }
+    int warned = 0;
+    std::string text;
+    for (const auto& n : est.notes())
+      if (n.find("the still accelerometer reads") != std::string::npos) {
+        ++warned;
+        text = n;
+      }
+    return std::make_tuple(warned, text, poses);
+  };
+  const auto [warned_g, text_g, poses_g] = run(1.0 / 9.80665);
+  CHECK(warned_g == 1);
+  CHECK(text_g.find("in g") != std::string::npos);
+  CHECK(poses_g > 10);  // the run goes on
+  const auto [warned_ok, text_ok, poses_ok] = run(1.0);
+  CHECK(warned_ok == 0);
+  CHECK(poses_ok > 10);
+  const auto [warned_scale, text_scale, poses_scale] = run(1.2);  // a 20 % scale error
+  CHECK(warned_scale == 1);
+  CHECK(text_scale.find("unit or scale") != std::string::npos);
 }
