@@ -65,6 +65,7 @@ InputStatus Estimator::add_radar(sensors::RadarFrame f) {
                        " is not after the previous frame; rejected"};
   }
   I.last_radar_t = f.t;
+  if (!std::isfinite(I.first_radar_t)) I.first_radar_t = f.t;
   if (I.initialised && f.t < I.t_prev_end) {
     // DESIGN.md 5 (time): a frame for a window already closed is dropped and counted.
     ++I.counters.radar_frames_dropped_late;
@@ -94,10 +95,23 @@ InputStatus Estimator::add_lidar(sensors::LidarScan scan) {
 
 std::vector<ScanResult> Estimator::process() { return impl_->process(false); }
 std::vector<ScanResult> Estimator::finish() {
-  std::vector<ScanResult> out = impl_->process(true);
+  auto& I = *impl_;
+  std::vector<ScanResult> out = I.process(true);
   // Frames past the last window end can no longer be used: account for them.
-  impl_->counters.radar_frames_unused += std::int64_t(impl_->radar.size());
-  impl_->radar.clear();
+  I.counters.radar_frames_unused += std::int64_t(I.radar.size());
+  I.radar.clear();
+  // Radar frames came but not one fell inside a window: the radar's stamps are on another
+  // clock (or offset by far more than a window), and every window ran without radar.
+  if (I.opt.mode != Mode::kLio && I.counters.radar_frames_used == 0 && std::isfinite(I.first_radar_t) &&
+      I.counters.scans_processed > 0 && !I.radar_clock_warned) {
+    I.radar_clock_warned = true;
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "warning: no radar frame fell inside a window: the radar's times run from %.3f to %.3f s, "
+                  "the windows from %.3f to %.3f s: radar and IMU on different clocks?",
+                  I.first_radar_t, I.last_radar_t, I.traj ? I.traj->t0() : 0.0, I.t_prev_end);
+    I.notes.push_back(buf);
+  }
   return out;
 }
 

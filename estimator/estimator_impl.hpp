@@ -82,6 +82,8 @@ struct Estimator::Impl {
   /// [s] an IMU sample this close before a window end covers it (timestamp rounding).
   static constexpr double kImuCoverTolerance_s = 1e-6;
   double last_radar_t = -std::numeric_limits<double>::infinity();
+  double first_radar_t = std::numeric_limits<double>::quiet_NaN();  ///< the first accepted frame's
+  bool radar_clock_warned = false;  ///< finish() has noted that no radar frame was ever used
   double last_scan_t = -std::numeric_limits<double>::infinity();
 
   bool initialised = false;

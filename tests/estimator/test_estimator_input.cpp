@@ -187,3 +187,44 @@ TEST_CASE("estimator: an accelerometer in g is named at start-up; a correct one 
   CHECK(warned_scale == 1);
   CHECK(text_scale.find("unit or scale") != std::string::npos);
 }
+
+TEST_CASE("estimator: radar stamps on another clock are named when the run ends", "[estimator]") {
+  // Every frame far from every window: each window runs without radar (counted as unused),
+  // and finish() says why. A radar dropout (no frames at all) or a correct clock says nothing.
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  auto run = [&](double radar_offset_s, bool radar_on) {
+    sensors::SimOptions so;
+    so.seed = 9;
+    so.duration_s = 3.0;
+    so.lidar_points_per_scan = 2000;
+    sensors::Simulator sim(scene, so);
+    estimator::Estimator est(estimator::Options{}, sim.calibration());
+    sensors::SimChunk ch;
+    while (sim.next(&ch)) {
+      if (radar_on)
+        for (auto& f : ch.radar) {
+          f.t += radar_offset_s;
+          est.add_radar(std::move(f));
+        }
+      for (const auto& s : ch.imu) est.add_imu(s);
+      est.add_lidar(std::move(ch.scan));
+      est.process();
+    }
+    est.finish();
+    int warned = 0;
+    for (const auto& n : est.notes()) warned += n.find("different clocks") != std::string::npos ? 1 : 0;
+    return std::make_pair(warned, est.counters().radar_frames_used);
+  };
+  const auto [late, late_used] = run(500.0, true);
+  CHECK(late == 1);
+  CHECK(late_used == 0);
+  const auto [early, early_used] = run(-500.0, true);
+  CHECK(early == 1);
+  CHECK(early_used == 0);
+  const auto [ok, ok_used] = run(0.0, true);
+  CHECK(ok == 0);
+  CHECK(ok_used > 10);
+  CHECK(run(0.0, false).first == 0);  // no radar at all
+}
