@@ -49,6 +49,7 @@ InputStatus Estimator::add_imu(const sensors::ImuSample& s) {
                        std::to_string(I.last_imu_t) + "); rejected"};
   }
   I.last_imu_t = s.t;
+  if (!std::isfinite(I.first_imu_t)) I.first_imu_t = s.t;
   I.imu.push_back(s);
   return {};
 }
@@ -88,6 +89,7 @@ InputStatus Estimator::add_lidar(sensors::LidarScan scan) {
                        std::to_string(scan.t_end) + ", not after the previous scan; rejected"};
   }
   I.last_scan_t = scan.t_end;
+  if (!std::isfinite(I.first_scan_t)) I.first_scan_t = scan.t_end;
   if (I.opt.mode == Mode::kRio) return {};  // radar-inertial: LiDAR is not used
   I.scans.push_back(std::move(scan));
   return {};
@@ -110,6 +112,20 @@ std::vector<ScanResult> Estimator::finish() {
                   "warning: no radar frame fell inside a window: the radar's times run from %.3f to %.3f s, "
                   "the windows from %.3f to %.3f s: radar and IMU on different clocks?",
                   I.first_radar_t, I.last_radar_t, I.traj ? I.traj->t0() : 0.0, I.t_prev_end);
+    I.notes.push_back(buf);
+  }
+  // Scans came but none was processed: their ends never met the IMU's span (scans before
+  // the IMU's first sample wait for start-up data forever; scans after its last one are
+  // skipped).
+  if (I.opt.mode != Mode::kRio && I.counters.scans_processed == 0 && std::isfinite(I.first_scan_t) &&
+      std::isfinite(I.first_imu_t)) {
+    const bool apart = I.last_scan_t < I.first_imu_t || I.first_scan_t > I.last_imu_t;
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "warning: no LiDAR scan was processed: the scans end from %.3f to %.3f s, the IMU runs from "
+                  "%.3f to %.3f s%s",
+                  I.first_scan_t, I.last_scan_t, I.first_imu_t, I.last_imu_t,
+                  apart ? ": LiDAR and IMU on different clocks?" : "");
     I.notes.push_back(buf);
   }
   return out;
@@ -179,6 +195,22 @@ std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
     }
     out.push_back(std::move(r));
     if (scan) scans.pop_front();
+  }
+  // Scans held for IMU data to cover their ends: a few while the IMU catches up; many mean
+  // the IMU stream lags far behind or is on another clock (and memory grows with them).
+  if (!pending_scans_warned && scans.size() > kPendingScansWarn) {
+    pending_scans_warned = true;
+    char imu_at[64];
+    if (std::isfinite(last_imu_t))
+      std::snprintf(imu_at, sizeof imu_at, "the IMU reaches %.3f s", last_imu_t);
+    else
+      std::snprintf(imu_at, sizeof imu_at, "no IMU sample yet");
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "warning: %zu LiDAR scans are waiting for IMU data to cover their ends (the oldest ends at "
+                  "%.3f s, %s): the IMU stream lags far behind, or LiDAR and IMU are on different clocks",
+                  scans.size(), scans.front().t_end, imu_at);
+    notes.push_back(buf);
   }
   return out;
 }

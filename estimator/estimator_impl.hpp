@@ -82,8 +82,13 @@ struct Estimator::Impl {
   /// [s] an IMU sample this close before a window end covers it (timestamp rounding).
   static constexpr double kImuCoverTolerance_s = 1e-6;
   double last_radar_t = -std::numeric_limits<double>::infinity();
+  double first_imu_t = std::numeric_limits<double>::quiet_NaN();   ///< the first accepted sample's
+  double first_scan_t = std::numeric_limits<double>::quiet_NaN();  ///< the first accepted scan's end
   double first_radar_t = std::numeric_limits<double>::quiet_NaN();  ///< the first accepted frame's
   bool radar_clock_warned = false;  ///< finish() has noted that no radar frame was ever used
+  /// More scans than this waiting for IMU coverage: noted once (10 s at 10 Hz).
+  static constexpr std::size_t kPendingScansWarn = 100;
+  bool pending_scans_warned = false;
   double last_scan_t = -std::numeric_limits<double>::infinity();
 
   bool initialised = false;

@@ -228,3 +228,47 @@ TEST_CASE("estimator: radar stamps on another clock are named when the run ends"
   CHECK(ok_used > 10);
   CHECK(run(0.0, false).first == 0);  // no radar at all
 }
+
+TEST_CASE("estimator: LiDAR stamps on another clock are named, while waiting and when the run ends",
+          "[estimator]") {
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  auto run = [&](double lidar_offset_s) {
+    sensors::SimOptions so;
+    so.seed = 10;
+    so.duration_s = 12.0;  // 120 scans: more than the 100 that may wait
+    so.lidar_points_per_scan = 500;
+    sensors::Simulator sim(scene, so);
+    estimator::Estimator est(estimator::Options{}, sim.calibration());
+    sensors::SimChunk ch;
+    int poses = 0;
+    while (sim.next(&ch)) {
+      for (auto& f : ch.radar) est.add_radar(std::move(f));
+      for (const auto& s : ch.imu) est.add_imu(s);
+      ch.scan.t_start += lidar_offset_s;
+      ch.scan.t_end += lidar_offset_s;
+      for (auto& p : ch.scan.points) p.t += lidar_offset_s;
+      est.add_lidar(std::move(ch.scan));
+      for (const auto& r : est.process()) poses += r.has_pose ? 1 : 0;
+    }
+    for (const auto& r : est.finish()) poses += r.has_pose ? 1 : 0;
+    int waiting = 0, none = 0;
+    for (const auto& n : est.notes()) {
+      waiting += n.find("LiDAR scans are waiting for IMU data") != std::string::npos ? 1 : 0;
+      none += n.find("no LiDAR scan was processed") != std::string::npos &&
+                      n.find("different clocks?") != std::string::npos
+                  ? 1
+                  : 0;
+    }
+    return std::make_tuple(waiting, none, poses);
+  };
+  const auto [waiting, none, poses] = run(1000.0);
+  CHECK(waiting == 1);
+  CHECK(none == 1);
+  CHECK(poses == 0);
+  const auto [waiting_ok, none_ok, poses_ok] = run(0.0);
+  CHECK(waiting_ok == 0);
+  CHECK(none_ok == 0);
+  CHECK(poses_ok > 100);
+}
