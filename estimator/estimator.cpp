@@ -243,6 +243,25 @@ void Estimator::Impl::check_gravity_magnitude(double mean_acc_norm) {
   notes.push_back(buf);
 }
 
+// While the accelerometer says still, the gyro's spread is its white noise: sigma =
+// gyro_noise sqrt(f) per axis. A spread tens of times that is a unit error (deg/s read as
+// rad/s: 57.3x) far more often than real motion with a constant specific force, and the
+// start-up would call the platform moving and the run go wrong. Warned, not corrected.
+void Estimator::Impl::check_gyro_noise(const StillStats& still) {
+  const double sigma = calib.imu_noise.gyro_noise * std::sqrt(calib.imu_rate_hz);
+  if (!(sigma > 0.0) || still.acc_norm_std > opt.still_max_acc_std_mps2) return;
+  const double ratio = still.gyro_rms / (std::sqrt(3.0) * sigma);
+  if (!(ratio > kGyroNoiseWarnRatio)) return;
+  const bool deg = ratio > 25.0 && ratio < 130.0;  // 57.3 within the noise figure's usual error
+  char buf[384];
+  std::snprintf(buf, sizeof buf,
+                "warning: start-up: with the accelerometer still (std |acc| %.3f m/s^2) the gyro spreads %.3g rad/s "
+                "RMS, %.0fx its calibrated white noise (%.3g rad/s per axis at %.0f Hz): %s",
+                still.acc_norm_std, still.gyro_rms, ratio, sigma, calib.imu_rate_hz,
+                deg ? "gyro in deg/s, not rad/s?" : "vibration, or a wrong gyro unit or noise figure?");
+  notes.push_back(buf);
+}
+
 ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarScan* scan) {
   ScanDiagnostics diag;
   diag.scan_id = scan ? scan->id : 0;
@@ -266,6 +285,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
                         still.acc_norm_std <= opt.still_max_acc_std_mps2;
   const Matrix3d R0 = gravity_aligned_rotation(still.mean_acc);
   if (is_still) check_gravity_magnitude(still.mean_acc.norm());
+  check_gyro_noise(still);
   bg = is_still ? still.mean_gyro : Vector3d::Zero();
   ba.setZero();
   traj = std::make_unique<spline::SplitSpline>(t0, opt.knot_dt_s);

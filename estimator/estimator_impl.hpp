@@ -238,6 +238,10 @@ struct Estimator::Impl {
   /// gravity by more than kGravityTolerance (relative).
   void check_gravity_magnitude(double mean_acc_norm);
   static constexpr double kGravityTolerance = 0.05;
+  /// Start-up: a note when, the accelerometer still, the gyro's spread exceeds
+  /// kGyroNoiseWarnRatio times its calibrated white noise.
+  void check_gyro_noise(const StillStats& still);
+  static constexpr double kGyroNoiseWarnRatio = 10.0;
   /// Most of the scan's points outside [t_a, t_b): the window's message says so, and the
   /// notes once (point times relative to the scan start, most likely).
   void note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b, ScanDiagnostics* diag);

@@ -67,12 +67,14 @@ StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_
   s.mean_gyro /= double(in.size());
   s.mean_acc /= double(in.size());
   mean_norm /= double(in.size());
-  double var = 0.0;
+  double var = 0.0, gyro_sq = 0.0;
   for (const auto* m : in) {
     s.max_gyro = std::max(s.max_gyro, (m->gyro - s.mean_gyro).norm());
+    gyro_sq += (m->gyro - s.mean_gyro).squaredNorm();
     var += std::pow(m->acc.norm() - mean_norm, 2);
   }
   s.acc_norm_std = std::sqrt(var / double(in.size()));
+  s.gyro_rms = std::sqrt(gyro_sq / double(in.size()));
   // A large mean rate is motion too, not bias (MEMS biases are far below 0.05 rad/s).
   s.max_gyro = std::max(s.max_gyro, s.mean_gyro.norm());
   return s;

@@ -36,6 +36,7 @@ struct StillStats {
   Eigen::Vector3d mean_acc = Eigen::Vector3d::Zero();
   double max_gyro = 0;       ///< max |gyro - mean_gyro| [rad/s]
   double acc_norm_std = 0;   ///< std of |acc| [m/s^2]
+  double gyro_rms = 0;       ///< RMS of |gyro - mean_gyro| [rad/s] (white noise: sqrt(3) sigma)
 };
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
 

@@ -272,3 +272,41 @@ TEST_CASE("estimator: LiDAR stamps on another clock are named, while waiting and
   CHECK(none_ok == 0);
   CHECK(poses_ok > 100);
 }
+
+TEST_CASE("estimator: a gyro in deg/s is named at start-up; a correct one is not", "[estimator]") {
+  // In deg/s the still gyro's noise reads 57x its calibration: the start-up then calls the
+  // platform moving and the run goes wrong, so the note must say why.
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  auto run = [&](double gyro_scale) {
+    sensors::SimOptions so;
+    so.seed = 11;
+    so.duration_s = 2.0;
+    so.lidar_points_per_scan = 500;
+    sensors::Simulator sim(scene, so);
+    estimator::Estimator est(estimator::Options{}, sim.calibration());
+    sensors::SimChunk ch;
+    while (sim.next(&ch)) {
+      for (auto& f : ch.radar) est.add_radar(std::move(f));
+      for (auto s : ch.imu) {
+        s.gyro *= gyro_scale;
+        est.add_imu(s);
+      }
+      est.add_lidar(std::move(ch.scan));
+      est.process();
+    }
+    std::string text;
+    int warned = 0;
+    for (const auto& n : est.notes())
+      if (n.find("its calibrated white noise") != std::string::npos) {
+        ++warned;
+        text = n;
+      }
+    return std::make_pair(warned, text);
+  };
+  const auto [warned_deg, text_deg] = run(180.0 / M_PI);
+  CHECK(warned_deg == 1);
+  CHECK(text_deg.find("deg/s") != std::string::npos);
+  CHECK(run(1.0).first == 0);
+}
