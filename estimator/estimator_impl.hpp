@@ -140,6 +140,7 @@ struct Estimator::Impl {
   int gamma_ceiling_windows = 0;  ///< consecutive windows with gamma applied >= 0.5 / sphericity_floor
   bool gamma_ceiling_warned = false;
   bool lidar_time_warned = false;  ///< note_lidar_point_times has written its note
+  bool lidar_range_warned = false;  ///< note_lidar_point_ranges has written its note
   // Its own strapdown velocity from the standstill (v = 0) on the window's IMU-propagated
   // rotation: the estimate itself could follow a wrongly signed radar.
   double sign_t0 = 0.0, sign_t = 0.0;
@@ -245,6 +246,8 @@ struct Estimator::Impl {
   /// Most of the scan's points outside [t_a, t_b): the window's message says so, and the
   /// notes once (point times relative to the scan start, most likely).
   void note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b, ScanDiagnostics* diag);
+  /// Most of the window's points outside the range crop: the same (millimetres, most likely).
+  void note_lidar_point_ranges(const sensors::LidarScan& scan, ScanDiagnostics* diag);
   static constexpr int kGammaCeilingWindows = 20;
   /// Step 7's outcome: the last problem solved, its number of plane matches (their indices
   /// into the window's points are in WindowLidar::good_solved) and whether every solve was

@@ -435,6 +435,37 @@ void Estimator::Impl::note_lidar_point_times(const sensors::LidarScan& scan, dou
   notes.push_back(note);
 }
 
+// Most in-window points outside [min_range_m, max_range_m]: the LiDAR goes unused. Points
+// in millimetres (every return "beyond" max_range_m) or a crop that does not fit the sensor
+// are the usual causes; said like the point times above.
+void Estimator::Impl::note_lidar_point_ranges(const sensors::LidarScan& scan, ScanDiagnostics* diag) {
+  const frontend::PreprocessStats& st = preprocessor.stats();
+  const std::size_t in_window = scan.points.size() - std::min(scan.points.size(), st.outside_time + st.non_finite);
+  if (in_window == 0 || 2 * st.outside_range <= in_window) return;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%zu of %zu LiDAR points lie outside the range crop [%.2f, %.1f] m and were not used",
+                st.outside_range, in_window, opt.min_range_m, opt.max_range_m);
+  prepend_message(&diag->message, buf);
+  if (lidar_range_warned) return;
+  lidar_range_warned = true;
+  double r_sum = 0.0;
+  std::size_t n = 0;
+  for (const auto& p : scan.points)
+    if (p.p_L.allFinite()) {
+      r_sum += double(p.p_L.norm());
+      ++n;
+    }
+  char note[384];
+  std::snprintf(note, sizeof note,
+                "warning: scan %lld: %zu of %zu LiDAR points lie outside the range crop [%.2f, %.1f] m (mean "
+                "range %.4g m): %s",
+                static_cast<long long>(scan.id), st.outside_range, in_window, opt.min_range_m, opt.max_range_m,
+                n ? r_sum / double(n) : 0.0,
+                n && r_sum / double(n) > 10.0 * opt.max_range_m ? "points in millimetres, not metres?"
+                                                                   : "check min_range_m / max_range_m for this LiDAR");
+  notes.push_back(note);
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -557,7 +588,10 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
   classify_window(opt, first, lidar_on, radar_on, &diag);
-  if (scan) note_lidar_point_times(*scan, t_a, t_b, &diag);
+  if (scan) {
+    note_lidar_point_times(*scan, t_a, t_b, &diag);
+    note_lidar_point_ranges(*scan, &diag);
+  }
 
   // With marginalize_doppler_nominal the prior sees the Doppler terms at the nominal w_R
   // (DESIGN.md 5.8's option): the same residuals at the solved state, scale 1. Only a

@@ -310,3 +310,35 @@ TEST_CASE("estimator: a gyro in deg/s is named at start-up; a correct one is not
   CHECK(text_deg.find("deg/s") != std::string::npos);
   CHECK(run(1.0).first == 0);
 }
+
+TEST_CASE("estimator: LiDAR points in millimetres are named; the run goes on radar-inertial", "[estimator]") {
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  sensors::SimOptions so;
+  so.seed = 12;
+  so.duration_s = 3.0;
+  so.lidar_points_per_scan = 1000;
+  sensors::Simulator sim(scene, so);
+  estimator::Estimator est(estimator::Options{}, sim.calibration());
+  sensors::SimChunk ch;
+  int named = 0, failed = 0, windows = 0;
+  while (sim.next(&ch)) {
+    for (auto& f : ch.radar) est.add_radar(std::move(f));
+    for (const auto& s : ch.imu) est.add_imu(s);
+    for (auto& p : ch.scan.points) p.p_L *= 1000.0f;
+    est.add_lidar(std::move(ch.scan));
+    for (const auto& r : est.process()) {
+      if (!r.has_pose || r.diag.status == "startup") continue;
+      ++windows;
+      failed += r.diag.status == "failed" ? 1 : 0;
+      named += r.diag.message.find("outside the range crop") != std::string::npos ? 1 : 0;
+    }
+  }
+  CHECK(windows > 10);
+  CHECK(failed == 0);
+  CHECK(named == windows);
+  int notes = 0;
+  for (const auto& n : est.notes()) notes += n.find("millimetres") != std::string::npos ? 1 : 0;
+  CHECK(notes == 1);
+}
