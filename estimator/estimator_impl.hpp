@@ -145,6 +145,10 @@ struct Estimator::Impl {
   // rotation: the estimate itself could follow a wrongly signed radar.
   double sign_t0 = 0.0, sign_t = 0.0;
   Vector3d sign_v_W = Vector3d::Zero();
+  /// Per decided sign-check frame, |v_fit . v| / |v|^2 with v the spline's radar velocity: the Doppler's scale.
+  std::vector<double> sign_scale;
+  /// A median scale beyond this factor (either way) is noted as a unit or scale error.
+  static constexpr double kDopplerScaleWarn = 1.5;
   void check_doppler_sign(const sensors::RadarFrame& f,
                           const std::vector<const sensors::ImuSample*>& imu_w);
   /// A detection kept by the radar filter: its frame's time, LOS (radar frame), Doppler.

@@ -2,6 +2,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "estimator/estimator_impl.hpp"
 #include "spline/residuals.hpp"
@@ -36,6 +37,22 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
       notes.push_back("radar Doppler sign agrees with the IMU (" + counts + ")");
     else
       notes.push_back("radar Doppler sign check undecided (" + counts + ")");
+    // The same frames give the Doppler's scale, v_fit against the spline's velocity: a unit
+    // error (km/h reads 3.6x, cm/s 100x) passes the sign check, then fails the velocity gate
+    // and misleads RANSAC (measured on the six scenes: 0.92-1.03 with the right unit).
+    if (sign_scale.size() >= std::size_t(kVotes / 2)) {
+      std::vector<double> k = sign_scale;
+      std::nth_element(k.begin(), k.begin() + std::ptrdiff_t(k.size() / 2), k.end());
+      const double med = k[k.size() / 2];
+      if (med > kDopplerScaleWarn || med < 1.0 / kDopplerScaleWarn) {
+        char buf[320];
+        std::snprintf(buf, sizeof buf,
+                      "warning: radar Doppler magnitudes are %.3gx the estimated velocity (median over %zu moving "
+                      "frames): Doppler unit or scale? (km/h reads 3.6x, cm/s 100x)",
+                      med, sign_scale.size());
+        notes.push_back(buf);
+      }
+    }
   };
   // While the estimate stands still (Doppler ~ 0 whatever its sign, so the estimate is right)
   // the strapdown restarts: the horizon counts from the onset of motion.
@@ -67,6 +84,12 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   if (!ev.ok) return;
   const double e_same = (ev.v_R - v_imu).norm(), e_flip = (ev.v_R + v_imu).norm();
   if (std::abs(e_same - e_flip) < 0.5 * kMinSpeed) return;  // undecided frame
+  // The scale against the spline's velocity, not the strapdown: under a legged gait the
+  // strapdown drifts by metres per second within a few seconds (the 0.02 s spline's rotation
+  // cannot follow the gait, and the error rectifies), while the spline's velocity, carried
+  // by LiDAR and IMU, stays within a few per cent of the radar's.
+  const Vector3d v_spline = spline::radar_velocity(*traj, f.t, T_I_R);
+  if (v_spline.norm() > kMinSpeed) sign_scale.push_back(std::abs(ev.v_R.dot(v_spline)) / v_spline.squaredNorm());
   if (e_same < e_flip)
     ++counters.doppler_sign_agree;
   else

@@ -342,3 +342,37 @@ TEST_CASE("estimator: LiDAR points in millimetres are named; the run goes on rad
   for (const auto& n : est.notes()) notes += n.find("millimetres") != std::string::npos ? 1 : 0;
   CHECK(notes == 1);
 }
+
+TEST_CASE("estimator: radar Doppler in km/h is named once the sign check has run", "[estimator]") {
+  // A scaled Doppler passes the sign check (its direction is right), then fails the velocity
+  // gate; the scale against the estimated velocity names it. The right unit says nothing.
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("building", &scene, &err));
+  auto run = [&](double doppler_scale) {
+    sensors::SimOptions so;
+    so.seed = 13;
+    so.duration_s = 9.0;
+    so.lidar_points_per_scan = 2000;
+    sensors::Simulator sim(scene, so);
+    estimator::Estimator est(estimator::Options{}, sim.calibration());
+    sensors::SimChunk ch;
+    while (sim.next(&ch)) {
+      for (auto& f : ch.radar) {
+        for (auto& d : f.detections) d.doppler *= doppler_scale;
+        est.add_radar(std::move(f));
+      }
+      for (const auto& s : ch.imu) est.add_imu(s);
+      est.add_lidar(std::move(ch.scan));
+      est.process();
+    }
+    est.finish();
+    std::string text;
+    for (const auto& n : est.notes())
+      if (n.find("radar Doppler magnitudes are") != std::string::npos) text = n;
+    return text;
+  };
+  const std::string kmh = run(3.6);
+  CHECK(kmh.find("Doppler unit or scale") != std::string::npos);
+  CHECK(run(1.0).empty());
+}
