@@ -243,6 +243,22 @@ void Estimator::Impl::check_gravity_magnitude(double mean_acc_norm) {
   notes.push_back(buf);
 }
 
+// The IMU weights are per sample, sigma_c sqrt(f) with f the calibration's rate: a stream at
+// another rate is weighted wrongly (too little at twice the rate, too much at half), and the
+// gyro check above compares with the wrong noise. Noted, not corrected.
+void Estimator::Impl::check_imu_rate(int samples, double span_s) {
+  const double f_cal = calib.imu_rate_hz;
+  if (!(f_cal > 0.0) || !(span_s > 0.0) || samples < 5) return;
+  const double f = double(samples) / span_s;
+  if (std::abs(f / f_cal - 1.0) <= kImuRateTolerance) return;
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "warning: start-up: the IMU delivers %.0f samples/s, the calibration says imu_rate_hz %.0f: the "
+                "per-sample IMU weights assume the calibration's rate",
+                f, f_cal);
+  notes.push_back(buf);
+}
+
 // While the accelerometer says still, the gyro's spread is its white noise: sigma =
 // gyro_noise sqrt(f) per axis. A spread tens of times that is a unit error (deg/s read as
 // rad/s: 57.3x) far more often than real motion with a constant specific force, and the
@@ -286,6 +302,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   const Matrix3d R0 = gravity_aligned_rotation(still.mean_acc);
   if (is_still) check_gravity_magnitude(still.mean_acc.norm());
   check_gyro_noise(still);
+  check_imu_rate(still.samples, opt.still_duration_s);
   bg = is_still ? still.mean_gyro : Vector3d::Zero();
   ba.setZero();
   traj = std::make_unique<spline::SplitSpline>(t0, opt.knot_dt_s);

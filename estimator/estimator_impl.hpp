@@ -247,6 +247,10 @@ struct Estimator::Impl {
   /// kGyroNoiseWarnRatio times its calibrated white noise.
   void check_gyro_noise(const StillStats& still);
   static constexpr double kGyroNoiseWarnRatio = 10.0;
+  /// Start-up: a note when the still period's sample count puts the IMU rate more than
+  /// kImuRateTolerance (relative) off the calibration's imu_rate_hz.
+  void check_imu_rate(int samples, double span_s);
+  static constexpr double kImuRateTolerance = 0.2;
   /// Most of the scan's points outside [t_a, t_b): the window's message says so, and the
   /// notes once (point times relative to the scan start, most likely).
   void note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b, ScanDiagnostics* diag);

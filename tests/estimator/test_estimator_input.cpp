@@ -376,3 +376,32 @@ TEST_CASE("estimator: radar Doppler in km/h is named once the sign check has run
   CHECK(kmh.find("Doppler unit or scale") != std::string::npos);
   CHECK(run(1.0).empty());
 }
+
+TEST_CASE("estimator: an IMU rate other than the calibration's is named at start-up", "[estimator]") {
+  sensors::Scene scene;
+  std::string err;
+  REQUIRE(sensors::load_scene("tunnel", &scene, &err));
+  auto run = [&](double calib_rate_hz) {
+    sensors::SimOptions so;
+    so.seed = 14;
+    so.duration_s = 2.0;
+    so.lidar_points_per_scan = 500;
+    sensors::Simulator sim(scene, so);
+    sensors::Calibration calib = sim.calibration();
+    if (calib_rate_hz > 0) calib.imu_rate_hz = calib_rate_hz;
+    estimator::Estimator est(estimator::Options{}, calib);
+    sensors::SimChunk ch;
+    while (sim.next(&ch)) {
+      for (auto& f : ch.radar) est.add_radar(std::move(f));
+      for (const auto& s : ch.imu) est.add_imu(s);
+      est.add_lidar(std::move(ch.scan));
+      est.process();
+    }
+    int warned = 0;
+    for (const auto& n : est.notes()) warned += n.find("samples/s, the calibration says") != std::string::npos ? 1 : 0;
+    return warned;
+  };
+  CHECK(run(100.0) == 1);  // the simulator's IMU runs at 200 Hz
+  CHECK(run(400.0) == 1);
+  CHECK(run(0.0) == 0);    // the true rate
+}
