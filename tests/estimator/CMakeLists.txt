@@ -1,5 +1,5 @@
 trail_add_test(test_estimator
-  SOURCES test_metrics.cpp test_estimator_input.cpp test_factors.cpp test_odometry.cpp
+  SOURCES test_metrics.cpp test_estimator_input.cpp test_input_checks.cpp test_factors.cpp test_odometry.cpp
           test_faults.cpp test_fault_matrix.cpp test_determinism.cpp test_window_steps.cpp
           test_doppler_sign.cpp test_model_exact.cpp test_gamma_ceiling.cpp
   LIBS trail_estimator trail_sensors)
