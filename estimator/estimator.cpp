@@ -118,7 +118,8 @@ std::vector<ScanResult> Estimator::finish() {
   // the IMU's first sample wait for start-up data forever; scans after its last one are
   // skipped).
   if (I.opt.mode != Mode::kRio && I.counters.scans_processed == 0 && std::isfinite(I.first_scan_t) &&
-      std::isfinite(I.first_imu_t)) {
+      std::isfinite(I.first_imu_t) && !I.lidar_clock_warned) {
+    I.lidar_clock_warned = true;
     const bool apart = I.last_scan_t < I.first_imu_t || I.first_scan_t > I.last_imu_t;
     char buf[320];
     std::snprintf(buf, sizeof buf,
@@ -245,7 +246,7 @@ void Estimator::Impl::check_gravity_magnitude(double mean_acc_norm) {
 
 // The IMU weights are per sample, sigma_c sqrt(f) with f the calibration's rate: a stream at
 // another rate is weighted wrongly (too little at twice the rate, too much at half), and the
-// gyro check above compares with the wrong noise. Noted, not corrected.
+// gyro check compares with the wrong noise. Noted, not corrected.
 void Estimator::Impl::check_imu_rate(int samples, double span_s) {
   const double f_cal = calib.imu_rate_hz;
   if (!(f_cal > 0.0) || !(span_s > 0.0) || samples < 5) return;

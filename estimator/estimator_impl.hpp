@@ -86,6 +86,7 @@ struct Estimator::Impl {
   double first_scan_t = std::numeric_limits<double>::quiet_NaN();  ///< the first accepted scan's end
   double first_radar_t = std::numeric_limits<double>::quiet_NaN();  ///< the first accepted frame's
   bool radar_clock_warned = false;  ///< finish() has noted that no radar frame was ever used
+  bool lidar_clock_warned = false;  ///< finish() has noted that no scan was ever processed
   /// More scans than this waiting for IMU coverage: noted once (10 s at 10 Hz).
   static constexpr std::size_t kPendingScansWarn = 100;
   bool pending_scans_warned = false;
