@@ -3,6 +3,7 @@
 // modes on the same stream.
 #include <catch2/catch.hpp>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -23,6 +24,8 @@ struct SimSpec {
   sensors::FaultPlan faults;
   /// Mutates each chunk after fault injection (e.g. a time going backwards).
   std::function<void(estimator::InputChunk&, std::int64_t index)> tamper;
+  /// Edits the calibration the estimators get (the simulator keeps its own).
+  std::function<void(sensors::Calibration&)> calibration_edit;
 };
 
 struct ModeRun {
@@ -55,13 +58,15 @@ inline SimResult run_modes(const SimSpec& spec, const std::vector<estimator::Mod
   so.clean = spec.clean;
   if (!spec.gait) so.trajectory = so.trajectory.without_gait();
   sensors::Simulator sim(scene, so);
+  sensors::Calibration calib = sim.calibration();
+  if (spec.calibration_edit) spec.calibration_edit(calib);
   std::vector<std::unique_ptr<estimator::Estimator>> ests;
   std::vector<estimator::Estimator*> ptrs;
   SimResult out;
   for (auto m : modes) {
     estimator::Options o = base;
     o.mode = m;
-    ests.push_back(std::make_unique<estimator::Estimator>(o, sim.calibration()));
+    ests.push_back(std::make_unique<estimator::Estimator>(o, calib));
     ptrs.push_back(ests.back().get());
     out.runs.push_back({m, {}, {}});
   }
