@@ -82,11 +82,6 @@ void classify_window(const Options& opt, bool first, bool lidar_on, bool radar_o
   }
 }
 
-/// Prepends `text` to a diagnostics message ("text; old" or just "text").
-void prepend_message(std::string* message, const std::string& text) {
-  *message = message->empty() ? text : text + "; " + *message;
-}
-
 }  // namespace
 
 solver::SolverResult Estimator::Impl::solve(solver::Problem& P, int iterations,
@@ -405,65 +400,6 @@ ScanResult Estimator::Impl::finish_window(double t_a, double t_b, bool first, bo
   diag->ms_total = ms_since(t_start);
   res.diag = *diag;
   return res;
-}
-
-// A scan whose points mostly carry times outside the window cannot be deskewed or used: the
-// usual cause is point times relative to the scan start (a driver's per-point offset) where
-// absolute times on the IMU's clock are expected. Said in the window's message, and once in
-// the run's notes, instead of only "fewer than N plane matches".
-void Estimator::Impl::note_lidar_point_times(const sensors::LidarScan& scan, double t_a, double t_b,
-                                             ScanDiagnostics* diag) {
-  const std::size_t outside = preprocessor.stats().outside_time;
-  if (scan.points.empty() || 2 * outside <= scan.points.size()) return;
-  char buf[256];
-  std::snprintf(buf, sizeof buf,
-                "%zu of %zu LiDAR points have times outside the window [%.3f, %.3f) s and were not used", outside,
-                scan.points.size(), t_a, t_b);
-  prepend_message(&diag->message, buf);
-  if (lidar_time_warned) return;
-  lidar_time_warned = true;
-  const auto [lo, hi] = std::minmax_element(scan.points.begin(), scan.points.end(),
-                                            [](const sensors::LidarPoint& a, const sensors::LidarPoint& b) {
-                                              return a.t < b.t;
-                                            });
-  char note[384];
-  std::snprintf(note, sizeof note,
-                "warning: scan %lld spans [%.3f, %.3f] s but its point times run from %.6g to %.6g s: point "
-                "times must be absolute, on the IMU's clock (relative to the scan start?); the LiDAR goes "
-                "unused while this lasts",
-                static_cast<long long>(scan.id), scan.t_start, scan.t_end, lo->t, hi->t);
-  notes.push_back(note);
-}
-
-// Most in-window points outside [min_range_m, max_range_m]: the LiDAR goes unused. Points
-// in millimetres (every return "beyond" max_range_m) or a crop that does not fit the sensor
-// are the usual causes; said like the point times above.
-void Estimator::Impl::note_lidar_point_ranges(const sensors::LidarScan& scan, ScanDiagnostics* diag) {
-  const frontend::PreprocessStats& st = preprocessor.stats();
-  const std::size_t in_window = scan.points.size() - std::min(scan.points.size(), st.outside_time + st.non_finite);
-  if (in_window == 0 || 2 * st.outside_range <= in_window) return;
-  char buf[256];
-  std::snprintf(buf, sizeof buf, "%zu of %zu LiDAR points lie outside the range crop [%.2f, %.1f] m and were not used",
-                st.outside_range, in_window, opt.min_range_m, opt.max_range_m);
-  prepend_message(&diag->message, buf);
-  if (lidar_range_warned) return;
-  lidar_range_warned = true;
-  double r_sum = 0.0;
-  std::size_t n = 0;
-  for (const auto& p : scan.points)
-    if (p.p_L.allFinite()) {
-      r_sum += double(p.p_L.norm());
-      ++n;
-    }
-  char note[384];
-  std::snprintf(note, sizeof note,
-                "warning: scan %lld: %zu of %zu LiDAR points lie outside the range crop [%.2f, %.1f] m (mean "
-                "range %.4g m): %s",
-                static_cast<long long>(scan.id), st.outside_range, in_window, opt.min_range_m, opt.max_range_m,
-                n ? r_sum / double(n) : 0.0,
-                n && r_sum / double(n) > 10.0 * opt.max_range_m ? "points in millimetres, not metres?"
-                                                                   : "check min_range_m / max_range_m for this LiDAR");
-  notes.push_back(note);
 }
 
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,

@@ -48,6 +48,10 @@ double doppler_detection_weight(const WindowWeights& w, const Options& o, int de
          (o.doppler_sigma * o.doppler_sigma + std::max(1, detections_in_frame) * sv2);
 }
 
+void prepend_message(std::string* message, const std::string& text) {
+  *message = message->empty() ? text : text + "; " + *message;
+}
+
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
                             double t_to) {
   StillStats s;

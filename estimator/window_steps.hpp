@@ -4,6 +4,7 @@
 #include <functional>
 #include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "estimator/options.hpp"
@@ -27,6 +28,9 @@ WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c);
 /// measurements); the frame's total weight then saturates at k / s_v^2. s_v = 0: the
 /// independent nominal weight k / sigma_d^2 (DESIGN.md section 4) for any n.
 double doppler_detection_weight(const WindowWeights& w, const Options& o, int detections_in_frame);
+
+/// Prepends `text` to a diagnostics message ("text; old" or just "text").
+void prepend_message(std::string* message, const std::string& text);
 
 /// IMU statistics over [t_from, t_to) for standstill detection.
 struct StillStats {
