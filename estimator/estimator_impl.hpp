@@ -150,8 +150,8 @@ struct Estimator::Impl {
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.
   static constexpr double kDopplerScaleWarn = 1.5;
-  void check_doppler_sign(const sensors::RadarFrame& f,
-                          const std::vector<const sensors::ImuSample*>& imu_w);
+  void check_doppler_sign(const sensors::RadarFrame& f, const std::vector<const sensors::ImuSample*>& imu_w,
+                          const Vector3d& v_spline_R);
   /// A detection kept by the radar filter: its frame's time, LOS (radar frame), Doppler.
   struct DopplerObs {
     double t;

@@ -17,9 +17,12 @@ using namespace detail;
 // |v_R| > 0.3 m/s each frame's RANSAC fit v_fit is compared with it: closer to v_imu means
 // the configured sign, closer to -v_imu the opposite. After kVotes decided frames the check
 // ends; a clear majority for the flipped sign is a warning in the notes (the velocity filter
-// then rejects most detections, so the windows run as LIO and say so).
+// then rejects most detections, so the windows run as LIO and say so). The same frames give
+// the Doppler's scale against v_spline_R, the spline's radar velocity at the frame (the
+// velocity gate's prediction).
 void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
-                                         const std::vector<const sensors::ImuSample*>& imu_w) {
+                                         const std::vector<const sensors::ImuSample*>& imu_w,
+                                         const Vector3d& v_spline_R) {
   constexpr double kMinSpeed = 0.3;  // [m/s]
   constexpr double kHorizon = 10.0;  // [s] strapdown drift bound, from the onset of motion
   constexpr double kStillSpeed = 0.05;  // [m/s]
@@ -85,11 +88,11 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   const double e_same = (ev.v_R - v_imu).norm(), e_flip = (ev.v_R + v_imu).norm();
   if (std::abs(e_same - e_flip) < 0.5 * kMinSpeed) return;  // undecided frame
   // The scale against the spline's velocity, not the strapdown: under a legged gait the
-  // strapdown drifts by metres per second within a few seconds (the 0.02 s spline's rotation
-  // cannot follow the gait, and the error rectifies), while the spline's velocity, carried
-  // by LiDAR and IMU, stays within a few per cent of the radar's.
-  const Vector3d v_spline = spline::radar_velocity(*traj, f.t, T_I_R);
-  if (v_spline.norm() > kMinSpeed) sign_scale.push_back(std::abs(ev.v_R.dot(v_spline)) / v_spline.squaredNorm());
+  // strapdown drifts by metres per second within a few seconds (most likely because the
+  // 0.02 s spline's rotation it integrates with cannot follow the gait), while the spline's
+  // velocity, carried by LiDAR and IMU, stays within a few per cent of the radar's.
+  if (v_spline_R.norm() > kMinSpeed)
+    sign_scale.push_back(std::abs(ev.v_R.dot(v_spline_R)) / v_spline_R.squaredNorm());
   if (e_same < e_flip)
     ++counters.doppler_sign_agree;
   else
@@ -123,7 +126,7 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
       frontend::RadarFilterOptions ro;
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
-      if (!sign_check_done) check_doppler_sign(f, imu_w);
+      if (!sign_check_done) check_doppler_sign(f, imu_w, v_pred);
       frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
     } else {
       frontend::EgoVelocityOptions eo;
