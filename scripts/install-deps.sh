@@ -9,7 +9,7 @@ set -euo pipefail
 pkgs=(build-essential cmake pkg-config
       libeigen3-dev libsuitesparse-dev libtbb-dev catch2 libnanoflann-dev
       libyaml-cpp-dev libcli11-dev libbenchmark-dev
-      librosbag-storage-dev libfastcdr-dev libsqlite3-dev
+      librosbag-storage-dev libfastcdr-dev libsqlite3-dev libzstd-dev liblz4-dev
       python3 python3-matplotlib)
 if [[ "${1:-}" == "--bench" ]]; then
   pkgs+=(libceres-dev)

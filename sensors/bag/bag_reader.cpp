@@ -47,7 +47,7 @@ const char kMcapMagic[] = "\x89MCAP";
 
 // --------------------------------------------------------------------------- formats
 
-BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* db3_files,
+BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* files,
                             std::string* detail) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) {
@@ -75,25 +75,27 @@ BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* d
     }
     for (const auto& f : listed)
       if (ends_with(f, ".mcap")) storage = "mcap";
-    if (storage == "mcap") {
-      *detail = "a ROS 2 bag directory with MCAP storage";
-      return BagFormat::kMcap;
-    }
-    db3_files->clear();
+    const bool mcap = storage == "mcap";
+    const char* ext = mcap ? ".mcap" : ".db3";
+    files->clear();
     for (const auto& f : listed) {
       const fs::path p = fs::path(path) / f;
       if (!fs::exists(p)) {
         *detail = "metadata.yaml lists " + f + ", which does not exist";
         return BagFormat::kUnknown;
       }
-      db3_files->push_back(p.string());
+      if (!ends_with(f, ext)) {
+        *detail = "metadata.yaml lists " + f + " in a bag of " + (mcap ? "MCAP" : "sqlite3") + " storage";
+        return BagFormat::kUnknown;
+      }
+      files->push_back(p.string());
     }
-    if (db3_files->empty()) {
-      *detail = "a ROS 2 bag directory without .db3 files";
+    if (files->empty()) {
+      *detail = std::string("a ROS 2 bag directory without ") + ext + " files";
       return BagFormat::kUnknown;
     }
-    *detail = "ROS 2 bag directory, " + std::to_string(db3_files->size()) + " .db3 file(s)";
-    return BagFormat::kRos2Sqlite;
+    *detail = "ROS 2 bag directory, " + std::to_string(files->size()) + " " + ext + " file(s)";
+    return mcap ? BagFormat::kMcap : BagFormat::kRos2Sqlite;
   }
   if (!fs::is_regular_file(path, ec)) {
     *detail = "no such file or directory";
@@ -109,11 +111,12 @@ BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* d
     return BagFormat::kUnknown;
   }
   if (head.size() == 16 && std::memcmp(head.data(), "SQLite format 3\0", 16) == 0) {
-    *db3_files = {path};
+    *files = {path};
     *detail = "ROS 2 sqlite3 bag file";
     return BagFormat::kRos2Sqlite;
   }
   if (head.compare(0, 5, kMcapMagic) == 0) {
+    *files = {path};
     *detail = "MCAP file";
     return BagFormat::kMcap;
   }
@@ -196,21 +199,20 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
   if (!config.is_valid(&why)) return fail(error, "bag config: " + why);
   std::error_code ec;
   if (!fs::exists(path, ec)) return fail(error, path + ": no such file or directory");
-  std::vector<std::string> db3;
+  std::vector<std::string> files;
   std::string detail;
-  format_ = detect_bag_format(path, &db3, &detail);
+  format_ = detect_bag_format(path, &files, &detail);
   switch (format_) {
     case BagFormat::kMcap:
-      return fail(error, path + ": " + detail +
-                             ": MCAP storage is not supported; convert the bag to sqlite3 "
-                             "first (ros2 bag convert, storage_id: sqlite3)");
+      storage_ = open_mcap_storage(files, error);
+      break;
     case BagFormat::kUnknown:
       return fail(error, path + ": " + detail);
     case BagFormat::kRos1:
       storage_ = open_ros1_storage(path, error);
       break;
     case BagFormat::kRos2Sqlite:
-      storage_ = open_ros2_storage(db3, error);
+      storage_ = open_ros2_storage(files, error);
       break;
   }
   if (!storage_) return false;

@@ -7,7 +7,8 @@
 //   for (auto& line : r.stats().summary()) ...          // what was read, skipped and why
 //
 // Formats: ROS 1 (file starting "#ROSBAG V2.0"), ROS 2 sqlite3 (a .db3 file, or a bag
-// directory whose metadata.yaml lists .db3 files). MCAP is refused with a message.
+// directory whose metadata.yaml lists .db3 files), MCAP (a .mcap file or such a directory;
+// zstd, lz4 or uncompressed chunks; CDR or ROS 1 message encoding).
 //
 // Times are the sensors' header stamps (never the recorder's bag time, which is another
 // clock). A radar frame's time is its header stamp — or, when the driver publishes zero
@@ -32,13 +33,13 @@ namespace trail::sensors::bag {
 
 enum class BagFormat { kRos1, kRos2Sqlite, kMcap, kUnknown };
 
-/// Looks at the file's first bytes (or a directory's metadata.yaml). For kRos2Sqlite,
-/// *db3_files receives the database files in order. *detail says what was seen.
-BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* db3_files,
+/// Looks at the file's first bytes (or a directory's metadata.yaml). For kRos2Sqlite and
+/// kMcap, *files receives the storage files in order. *detail says what was seen.
+BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* files,
                             std::string* detail);
 
-/// True if `path` looks like a bag this reader can open or refuse knowingly (ROS 1, ROS 2,
-/// MCAP), as opposed to a dataset directory or something else.
+/// True if `path` looks like a bag this reader can open or refuse knowingly (ROS 1, ROS 2
+/// sqlite3 or MCAP), as opposed to a dataset directory or something else.
 bool looks_like_bag(const std::string& path);
 
 struct BagStats {

@@ -1,7 +1,7 @@
 #pragma once
 // Raw bag storage: serialized messages in bag (record-time) order, one implementation per
-// container format. Only ros1_bag.cpp sees rosbag headers and only ros2_bag.cpp sees
-// sqlite; everything above works on bytes.
+// container format. Only ros1_bag.cpp sees rosbag headers, only ros2_bag.cpp sqlite and
+// only mcap_bag.cpp MCAP records; everything above works on bytes.
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -45,6 +45,10 @@ std::unique_ptr<BagWriter> create_ros2_writer(const std::string& path, std::stri
 std::unique_ptr<Storage> open_ros1_storage(const std::string& path, std::string* error);
 /// ROS 2 sqlite3 storage: one or more .db3 files read one after the other.
 std::unique_ptr<Storage> open_ros2_storage(const std::vector<std::string>& db3_files,
+                                           std::string* error);
+/// MCAP storage (ROS 2's default since Iron; CDR or ROS 1 message encoding): one or more
+/// .mcap files read one after the other.
+std::unique_ptr<Storage> open_mcap_storage(const std::vector<std::string>& mcap_files,
                                            std::string* error);
 
 }  // namespace trail::sensors::bag

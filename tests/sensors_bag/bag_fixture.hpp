@@ -5,6 +5,7 @@
 // purpose (record = header clock + 1000 s), so a reader that mixed them up would fail.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -82,6 +83,24 @@ inline PointCloud2Msg lidar_cloud(const std::string& layout, const HeaderMsg& h,
                     26, cols);
 }
 
+/// A container and message encoding a fixture is written in.
+struct BagKind {
+  const char* name;
+  Encoding enc;
+  bool mcap = false;
+  McapCompression compression = McapCompression::kNone;
+};
+/// Every kind the reader takes: ROS 1 .bag, ROS 2 .db3, and MCAP in both encodings and
+/// every chunk compression.
+inline std::vector<BagKind> all_bag_kinds() {
+  return {{"ros1 bag", Encoding::kRos1},
+          {"ros2 db3", Encoding::kCdr},
+          {"mcap cdr zstd", Encoding::kCdr, true, McapCompression::kZstd},
+          {"mcap cdr lz4", Encoding::kCdr, true, McapCompression::kLz4},
+          {"mcap cdr uncompressed", Encoding::kCdr, true, McapCompression::kNone},
+          {"mcap ros1 zstd", Encoding::kRos1, true, McapCompression::kZstd}};
+}
+
 /// Writes messages; bag order is record-time order (ties in call order).
 class FixtureBag {
  public:
@@ -91,6 +110,17 @@ class FixtureBag {
     w_ = BagWriter::create(path, enc, &err);
     if (!w_) FAIL(err);
   }
+  /// An MCAP file (chunk_bytes small: several chunks even in a short fixture).
+  FixtureBag(const std::string& path, Encoding enc, McapCompression compression, std::size_t chunk_bytes = 4096)
+      : path_(path), enc_(enc) {
+    std::filesystem::remove_all(path);
+    std::string err;
+    w_ = BagWriter::create_mcap(path, enc, compression, &err, chunk_bytes);
+    if (!w_) FAIL(err);
+  }
+  FixtureBag(const std::string& path, const BagKind& kind)
+      : FixtureBag(kind.mcap ? FixtureBag(path, kind.enc, kind.compression) : FixtureBag(path, kind.enc)) {}
+  FixtureBag(FixtureBag&&) = default;
   Encoding encoding() const { return enc_; }
   const std::string& path() const { return path_; }
 
@@ -141,10 +171,16 @@ inline FixtureFiles& fixture_files() {
 
 /// A fixture file name unique to this process: ctest runs the test cases of one executable
 /// as parallel processes in the same directory, and several cases write the same fixture.
-inline std::string bag_path(const std::string& stem, Encoding enc) {
-  std::string path = stem + "." + std::to_string(::getpid()) + (enc == Encoding::kRos1 ? ".bag" : ".db3");
+inline std::string bag_path(const std::string& stem, Encoding enc, bool mcap = false) {
+  std::string path = stem + "." + std::to_string(::getpid()) +
+                     (mcap ? ".mcap" : enc == Encoding::kRos1 ? ".bag" : ".db3");
   fixture_files().paths.push_back(path);
   return path;
+}
+inline std::string bag_path(const std::string& stem, const BagKind& kind) {
+  std::string tag = kind.name;
+  std::replace(tag.begin(), tag.end(), ' ', '_');
+  return bag_path(stem + "_" + tag, kind.enc, kind.mcap);
 }
 
 }  // namespace trail::sensors::bag::testing

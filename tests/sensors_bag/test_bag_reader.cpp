@@ -78,13 +78,13 @@ void check_time_order(const std::vector<Delivery>& order) {
 
 }  // namespace
 
-TEST_CASE("radar layouts round trip through ROS 1 and ROS 2 bags", "[bag][radar]") {
-  for (Encoding enc : {Encoding::kRos1, Encoding::kCdr}) {
+TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][radar]") {
+  for (const BagKind& kind : all_bag_kinds()) {
     for (const std::string layout : {"ti_mmwave", "rio", "coloradar"}) {
-      INFO(layout << (enc == Encoding::kRos1 ? " ros1" : " ros2"));
-      const std::string path = bag_path("bag_radar_" + layout, enc);
+      INFO(layout << " " << kind.name);
+      const std::string path = bag_path("bag_radar_" + layout, kind);
       {
-        FixtureBag b(path, enc);
+        FixtureBag b(path, kind);
         write_imu(&b, kT0, kT0 + 1.0);
         for (int k = 0; k < 5; ++k) {
           const double t = kT0 + 0.05 + 0.1 * k;
@@ -407,24 +407,10 @@ TEST_CASE("measurements come in time order; late ones beyond the window are coun
   }
 }
 
-TEST_CASE("MCAP, unknown files, missing files and missing topics are refused clearly", "[bag][errors]") {
+TEST_CASE("unknown files, missing files and missing topics are refused clearly", "[bag][errors]") {
   BagConfig c = base_config();
   BagReader r;
   std::string err;
-  {
-    std::ofstream("fake.mcap", std::ios::binary) << "\x89MCAP0\r\n" << std::string(64, '\0');
-  }
-  CHECK_FALSE(r.open("fake.mcap", c, &err));
-  CHECK(contains(err, "MCAP"));
-  CHECK(contains(err, "not supported"));
-  fs::remove_all("mcap_dir");
-  fs::create_directories("mcap_dir");
-  std::ofstream("mcap_dir/metadata.yaml")
-      << "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n"
-         "  relative_file_paths: [mcap_dir_0.mcap]\n";
-  CHECK_FALSE(r.open("mcap_dir", c, &err));
-  CHECK(contains(err, "MCAP"));
-
   CHECK_FALSE(r.open("no_such.bag", c, &err));
   CHECK(contains(err, "no_such.bag"));
   CHECK(contains(err, "no such file"));

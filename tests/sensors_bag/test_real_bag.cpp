@@ -1,5 +1,6 @@
 // The real ti_mmwave_rospkg recording (shared data, never copied into the repository), read
-// with the preset config/ti_mmwave_demo.yaml. Skipped with a message when the file is absent.
+// with the preset config/ti_mmwave_demo.yaml, directly and rewritten as MCAP (into a
+// temporary file, removed after). Skipped with a message when the file is absent.
 #include <catch2/catch.hpp>
 
 #include <Eigen/Geometry>
@@ -7,6 +8,11 @@
 #include <filesystem>
 
 #include "sensors/bag/bag_reader.hpp"
+#include "sensors/bag/bag_writer.hpp"
+#include "sensors/bag/storage.hpp"
+
+#include <map>
+#include <unistd.h>
 
 using namespace trail::sensors;
 using namespace trail::sensors::bag;
@@ -181,4 +187,66 @@ TEST_CASE("real recording: preset extrinsic and Doppler sign agree with the IMU"
               << compared << " frames");
   CHECK(rms < 0.25);
   CHECK(rms_flipped > 3 * rms);
+}
+
+TEST_CASE("real recording: rewritten as MCAP (zstd and lz4), it reads back identically", "[bag][real][mcap]") {
+  if (!fs::exists(kBag)) {
+    WARN("SKIPPED: " << kBag << " not found");
+    return;
+  }
+  BagConfig c;
+  std::string err;
+  if (!load_bag_config_yaml(kPreset, &c, &err)) FAIL(err);
+  BagReader direct;
+  if (!direct.open(kBag, c, &err)) FAIL(err);
+  std::vector<ImuSample> imu;
+  std::vector<RadarFrame> radar;
+  if (!direct.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
+
+  // Every message of the bag, bytes and record times as stored, into MCAP files.
+  auto ros1 = open_ros1_storage(kBag, &err);
+  if (!ros1) FAIL(err);
+  std::vector<std::string> all;
+  std::map<std::string, std::string> type_of;
+  for (const TopicInfo& t : ros1->topics()) {
+    all.push_back(t.name);
+    type_of[t.name] = t.type;
+  }
+  for (McapCompression comp : {McapCompression::kZstd, McapCompression::kLz4}) {
+    const std::string path = "real_rewritten." + std::to_string(int(comp)) + "." + std::to_string(::getpid()) + ".mcap";
+    {
+      auto w = BagWriter::create_mcap(path, Encoding::kRos1, comp, &err);
+      if (!w) FAIL(err);
+      std::vector<std::uint8_t> bytes;
+      const bool ok = ros1->for_each(all, [&](const RawMessage& m) {
+        bytes.assign(m.data, m.data + m.size);
+        return w->write(*m.topic, type_of.at(*m.topic), m.bag_time_ns, bytes, &err);
+      }, &err);
+      if (!ok || !w->close(&err)) FAIL(err);
+    }
+    BagReader r;
+    if (!r.open(path, c, &err)) FAIL(err);
+    CHECK(r.format() == BagFormat::kMcap);
+    CHECK(r.message_count() == direct.message_count());
+    std::vector<ImuSample> imu2;
+    std::vector<RadarFrame> radar2;
+    if (!r.read_all(&imu2, &radar2, nullptr, &err)) FAIL(err);
+    fs::remove(path);
+    CHECK(r.stats().summary() == direct.stats().summary());
+    REQUIRE(imu2.size() == imu.size());
+    for (std::size_t i = 0; i < imu.size(); ++i) {
+      REQUIRE(imu2[i].t == imu[i].t);
+      REQUIRE(imu2[i].gyro == imu[i].gyro);
+      REQUIRE(imu2[i].acc == imu[i].acc);
+    }
+    REQUIRE(radar2.size() == radar.size());
+    for (std::size_t i = 0; i < radar.size(); ++i) {
+      REQUIRE(radar2[i].t == radar[i].t);
+      REQUIRE(radar2[i].detections.size() == radar[i].detections.size());
+      for (std::size_t j = 0; j < radar[i].detections.size(); ++j) {
+        REQUIRE(radar2[i].detections[j].p_R == radar[i].detections[j].p_R);
+        REQUIRE(radar2[i].detections[j].doppler == radar[i].detections[j].doppler);
+      }
+    }
+  }
 }
