@@ -15,7 +15,7 @@ cd "$(dirname "$0")/.."
 seconds="${1:-60}"
 shift || true
 jobs="${JOBS:-1}"
-all=(ply csv meta_yaml scene_yaml bag_config messages pointcloud2 ros1_bag)
+all=(ply csv meta_yaml scene_yaml bag_config messages pointcloud2 ros1_bag mcap_bag)
 targets=("$@")
 [[ ${#targets[@]} -eq 0 ]] && targets=("${all[@]}")
 

@@ -53,7 +53,7 @@ int convert_command(const ConvertArgs& a) {
 #else
   std::cerr << "trail_odom convert: " << a.input
             << ": this build reads no ROS bags (trail_sensors_bag was not built: install "
-               "librosbag-storage-dev libfastcdr-dev libsqlite3-dev, scripts/install-deps.sh, "
+               "librosbag-storage-dev libfastcdr-dev libsqlite3-dev libzstd-dev liblz4-dev, scripts/install-deps.sh, "
                "and re-run cmake)\n";
   return 1;
 #endif
@@ -64,7 +64,7 @@ void add_convert_command(CLI::App& app) {
   auto a = std::make_shared<ConvertArgs>();
   auto* cmd = app.add_subcommand("convert", "Convert a ROS bag into a dataset directory");
   cmd->add_option("recording", a->input,
-                  "ROS 1 .bag, ROS 2 .db3 file or ROS 2 bag directory (MCAP is refused)")
+                  "ROS 1 .bag, ROS 2 .db3 or .mcap file, or ROS 2 bag directory")
       ->required();
   cmd->add_option("--config", a->config,
                   "YAML preset with a bag: section (e.g. config/ti_mmwave_demo.yaml)")

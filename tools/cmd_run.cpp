@@ -76,7 +76,8 @@ void add_run_command(CLI::App& app) {
   auto a = std::make_shared<RunArgs>();
   auto* cmd = app.add_subcommand("run", "Run the odometry on a dataset directory or a ROS bag");
   cmd->add_option("input", a->input,
-                  "dataset directory (DESIGN.md section 7), or a ROS 1 .bag / ROS 2 .db3 bag "
+                  "dataset directory (DESIGN.md section 7), or a ROS bag (ROS 1 .bag, ROS 2 .db3 / .mcap, "
+                  "or a ROS 2 bag directory) "
                   "(converted in memory; needs --config with a bag: section)")
       ->required();
   cmd->add_option("--out", a->out, "output directory")->required();

@@ -238,7 +238,7 @@ bool is_bag_input(const std::string& path) {
 bool run_bag(const std::string& path, const std::string&, const estimator::Options&, bool, bool,
              estimator::RunRecord*, std::vector<std::string>*, std::string* error) {
   *error = path + ": this build reads no ROS bags (trail_sensors_bag was not built: install "
-           "librosbag-storage-dev libfastcdr-dev libsqlite3-dev, scripts/install-deps.sh, and "
+           "librosbag-storage-dev libfastcdr-dev libsqlite3-dev libzstd-dev liblz4-dev, scripts/install-deps.sh, and "
            "re-run cmake)";
   return false;
 }

@@ -204,10 +204,24 @@ int main(int argc, char** argv) {
   }
 
   // A ROS 1 bag with the four topics fuzz_ros1_bag configures: IMU at 200 Hz, triggers,
-  // zero-stamped radar clouds timed by them, one Ouster-layout LiDAR scan.
-  {
-    const std::string bag = (tmp / "seed.bag").string();
-    auto bw = BagWriter::create(bag, Encoding::kRos1, &err);
+  // zero-stamped radar clouds timed by them, one Ouster-layout LiDAR scan. The same in MCAP
+  // files for fuzz_mcap_bag: CDR zstd, CDR uncompressed with small chunks, ROS 1 lz4.
+  struct Seed {
+    const char* target;
+    const char* name;
+    Encoding enc;
+    bool mcap;
+    McapCompression comp;
+    std::size_t chunk_bytes;
+  };
+  for (const Seed& sd : {Seed{"ros1_bag", "seed.bag", Encoding::kRos1, false, McapCompression::kNone, 0},
+                         Seed{"mcap_bag", "cdr_zstd.mcap", Encoding::kCdr, true, McapCompression::kZstd, 1 << 20},
+                         Seed{"mcap_bag", "cdr_chunks.mcap", Encoding::kCdr, true, McapCompression::kNone, 200},
+                         Seed{"mcap_bag", "ros1_lz4.mcap", Encoding::kRos1, true, McapCompression::kLz4, 1 << 20}}) {
+    const Encoding enc = sd.enc;
+    const std::string bag = (tmp / sd.name).string();
+    auto bw = sd.mcap ? BagWriter::create_mcap(bag, enc, sd.comp, &err, sd.chunk_bytes)
+                      : BagWriter::create(bag, enc, &err);
     if (!bw) {
       std::fprintf(stderr, "%s\n", err.c_str());
       return 1;
@@ -217,19 +231,19 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 4; ++i) {
       ImuMsg m = im;
       m.header = header(t0 + 0.005 * i, std::uint32_t(i), "imu");
-      bw->write("/imu", "sensor_msgs/Imu", ns(t0 + 0.005 * i), encode(m, Encoding::kRos1), &err);
+      bw->write("/imu", type_name("sensor_msgs", "Imu", enc), ns(t0 + 0.005 * i), encode(m, enc), &err);
     }
     const HeaderMsg trig = header(t0 + 0.001, 0, "radar");
-    bw->write("/radar/trigger", "std_msgs/Header", ns(t0 + 0.001), encode(trig, Encoding::kRos1), &err);
-    bw->write("/radar", "sensor_msgs/PointCloud2", ns(t0 + 0.012),
-              encode(radar_cloud(0, header(0, 0, "radar")), Encoding::kRos1), &err);
-    bw->write("/lidar", "sensor_msgs/PointCloud2", ns(t0 + 0.016),
-              encode(lidar_cloud(0, header(t0, 0, "lidar")), Encoding::kRos1), &err);
+    bw->write("/radar/trigger", type_name("std_msgs", "Header", enc), ns(t0 + 0.001), encode(trig, enc), &err);
+    bw->write("/radar", type_name("sensor_msgs", "PointCloud2", enc), ns(t0 + 0.012),
+              encode(radar_cloud(0, header(0, 0, "radar")), enc), &err);
+    bw->write("/lidar", type_name("sensor_msgs", "PointCloud2", enc), ns(t0 + 0.016),
+              encode(lidar_cloud(0, header(t0, 0, "lidar")), enc), &err);
     if (!bw->close(&err)) {
       std::fprintf(stderr, "%s\n", err.c_str());
       return 1;
     }
-    put("ros1_bag", "seed.bag", slurp(bag));
+    put(sd.target, sd.name, slurp(bag));
   }
   fs::remove_all(tmp);
   std::printf("corpus written to %s\n", root.string().c_str());
