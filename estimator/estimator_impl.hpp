@@ -158,6 +158,26 @@ struct Estimator::Impl {
     Vector3d l_R;
     double doppler;
   };
+  /// Radar-IMU time offset check (radar_step.cpp): the Doppler of the first kTimeCheckFrames
+  /// radar frames after start-up against the solved spline's radar velocity with the frame
+  /// times shifted by each lag in +-kTimeLagRange; a clearly lower residual away from zero
+  /// shift is noted. Each frame is evaluated once the spline around it is final.
+  struct TimeOffsetCheck {
+    std::vector<DopplerObs> pending;  ///< detections waiting for their spline, from `head`
+    std::size_t head = 0;
+    std::vector<double> cost;         ///< per lag: sum of min(r^2, delta_v^2)
+    std::vector<Vector3d> v_lag;      ///< one frame's radar velocity per lag
+    std::int64_t frames = 0, detections = 0;
+    bool done = false;
+  } time_check;
+  static constexpr double kTimeLagRange = 0.25;  ///< [s] shifts searched, either way
+  static constexpr double kTimeLagStep = 0.005;  ///< [s]
+  static constexpr std::int64_t kTimeCheckFrames = 300;
+  /// Queues a solved window's detections and evaluates those whose spline is final (t_b:
+  /// the window end).
+  void check_time_offset(const std::vector<DopplerObs>& dop, double t_b);
+  /// Writes the check's note (once; finish() calls it if the frames did not run out).
+  void conclude_time_offset();
   /// What the residuals shared by a window's solves are built from (all views).
   struct WindowInputs {
     double t_a, t_b;

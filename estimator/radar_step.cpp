@@ -100,6 +100,106 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   if (counters.doppler_sign_agree + counters.doppler_sign_flipped >= kVotes) conclude();
 }
 
+// A radar whose stamps run late or early against the IMU passes every other check: its
+// Doppler is right, only at the wrong time, and under motion each window then fits the
+// radar's velocity a little off the IMU's. After start-up each solved window's detections
+// are queued; once the spline has settled kTimeLagRange + 0.05 s past a frame, the frame's
+// Doppler is compared with the spline's radar velocity at t - lag for every lag on a 5 ms
+// grid over +-kTimeLagRange (a residual capped at delta_v, so outliers count once). Over
+// kTimeCheckFrames frames the lag of least residual is the radar's offset; the solved spline
+// carries some of the radar's own timing (measured: 50 ms shows as 45-50 ms on the six
+// scenes, 10 ms as 5), so this is a check, not a calibration. Cost: one spline evaluation
+// per lag and frame, for the first ~30 s of radar.
+void Estimator::Impl::check_time_offset(const std::vector<DopplerObs>& dop, double t_b) {
+  TimeOffsetCheck& c = time_check;
+  if (c.done) return;
+  const int lags = int(std::lround(2.0 * kTimeLagRange / kTimeLagStep)) + 1;
+  if (c.cost.empty()) {
+    c.cost.assign(std::size_t(lags), 0.0);
+    c.v_lag.resize(std::size_t(lags));
+    c.pending.reserve(4096);
+  }
+  c.pending.insert(c.pending.end(), dop.begin(), dop.end());
+  const double t_ready = t_b - kTimeLagRange - 0.05;
+  const double cap = opt.delta_v_mps * opt.delta_v_mps;
+  double t_frame = NAN;
+  bool usable = false;
+  while (c.head < c.pending.size() && c.pending[c.head].t <= t_ready) {
+    const DopplerObs& o = c.pending[c.head++];
+    if (o.t != t_frame) {
+      t_frame = o.t;
+      usable = traj->contains(o.t - kTimeLagRange) && traj->contains(o.t + kTimeLagRange);
+      if (usable) {
+        ++c.frames;
+        // Lag k is kTimeLagRange - k kTimeLagStep. Stamps late by lag: the detection saw the
+        // velocity at t - lag.
+        for (int k = 0; k < lags; ++k)
+          c.v_lag[std::size_t(k)] = spline::radar_velocity(*traj, o.t - kTimeLagRange + kTimeLagStep * k, T_I_R);
+      }
+    }
+    if (!usable) continue;
+    ++c.detections;
+    for (int k = 0; k < lags; ++k) {
+      const double r = o.doppler + o.l_R.dot(c.v_lag[std::size_t(k)]);
+      c.cost[std::size_t(k)] += std::min(r * r, cap);
+    }
+  }
+  if (c.head > c.pending.size() / 2) {
+    c.pending.erase(c.pending.begin(), c.pending.begin() + std::ptrdiff_t(c.head));
+    c.head = 0;
+  }
+  if (c.frames >= kTimeCheckFrames) conclude_time_offset();
+}
+
+void Estimator::Impl::conclude_time_offset() {
+  TimeOffsetCheck& c = time_check;
+  if (c.done) return;
+  c.done = true;
+  c.pending = {};
+  if (c.detections == 0) return;  // no radar used after start-up: nothing to say
+  constexpr std::int64_t kMinDetections = 2000;
+  constexpr double kNoteLag = 0.015;  // [s] smaller offsets are not noted
+  char buf[400];
+  if (c.detections < kMinDetections) {
+    std::snprintf(buf, sizeof buf, "radar time offset check: too few Doppler detections to tell (%lld)",
+                  static_cast<long long>(c.detections));
+    notes.push_back(buf);
+    return;
+  }
+  const std::vector<double>& J = c.cost;
+  const int lags = int(J.size()), zero = lags / 2;
+  const int best = int(std::min_element(J.begin(), J.end()) - J.begin());
+  const double worst = *std::max_element(J.begin(), J.end());
+  // Sub-grid: the parabola through the best lag and its neighbours.
+  double lag = kTimeLagRange - kTimeLagStep * best;
+  if (best > 0 && best < lags - 1) {
+    const double den = J[std::size_t(best - 1)] - 2.0 * J[std::size_t(best)] + J[std::size_t(best + 1)];
+    if (den > 0.0) lag -= kTimeLagStep * 0.5 * (J[std::size_t(best - 1)] - J[std::size_t(best + 1)]) / den;
+  }
+  const double n = double(c.detections);
+  const double rms_best = std::sqrt(J[std::size_t(best)] / n), rms_zero = std::sqrt(J[std::size_t(zero)] / n);
+  if (!(worst > 1.2 * J[std::size_t(best)])) {
+    std::snprintf(buf, sizeof buf,
+                  "radar time offset check undecided: the Doppler fits every shift within +-%.0f ms about "
+                  "equally (too little motion?)",
+                  1e3 * kTimeLagRange);
+  } else if (std::abs(lag) >= kNoteLag && J[std::size_t(zero)] > 1.1 * J[std::size_t(best)]) {
+    const bool edge = best == 0 || best == lags - 1;
+    std::snprintf(buf, sizeof buf,
+                  "warning: radar stamps look %.0f ms %s against the IMU%s: the Doppler fits best with the frame "
+                  "times shifted by that much (residual RMS %.3f m/s, %.3f as stamped; %lld detections in %lld "
+                  "frames); check the radar's time stamping (driver latency, trigger, radar_frame_ms)",
+                  1e3 * std::abs(lag), lag > 0 ? "late" : "early", edge ? " or more (the search ends there)" : "",
+                  rms_best, rms_zero, static_cast<long long>(c.detections), static_cast<long long>(c.frames));
+  } else {
+    std::snprintf(buf, sizeof buf,
+                  "radar time offset check: the Doppler fits the stamps (best shift %+.1f ms, residual RMS "
+                  "%.3f m/s; %lld detections in %lld frames)",
+                  1e3 * lag, rms_best, static_cast<long long>(c.detections), static_cast<long long>(c.frames));
+  }
+  notes.push_back(buf);
+}
+
 // DESIGN.md 5 step 2 (a deliberate refinement of the paper): keep a detection when its
 // Doppler is within delta_v of v_R predicted on the IMU-propagated spline at the frame's
 // own time; RANSAC ego-velocity when no usable prediction exists.

@@ -186,3 +186,32 @@ TEST_CASE("input checks: radar Doppler in km/h is named once the sign check has 
   CHECK(note_with(run(3.6), "radar Doppler magnitudes are").find("Doppler unit or scale") != std::string::npos);
   CHECK(notes_with(run(1.0), "radar Doppler magnitudes are") == 0);
 }
+
+TEST_CASE("input checks: radar stamps late or early against the IMU are named", "[estimator]") {
+  // Every radar frame's time shifted by 60 ms either way: the Doppler fits the spline best
+  // with the shift undone, and the note says by how much and which way (within 15 ms: the
+  // solved spline carries some of the radar's own timing). The stamps as simulated say so
+  // too, without a warning.
+  auto run = [](double shift_s) {
+    SimSpec s = spec("park", 14, 8.0, 2000);
+    s.tamper = [shift_s](estimator::InputChunk& in, std::int64_t) {
+      for (auto& f : in.radar) f.t += shift_s;
+    };
+    return run_full(s);
+  };
+  auto shown_ms = [](const std::string& note) {
+    const std::size_t at = note.find("radar stamps look ");
+    return at == std::string::npos ? NAN : std::stod(note.substr(at + 18));
+  };
+  const estimator::RunRecord late = run(0.06), early = run(-0.06), ok = run(0.0);
+  const std::string late_note = note_with(late, "radar stamps look");
+  INFO(late_note);
+  CHECK(late_note.find("ms late against the IMU") != std::string::npos);
+  CHECK(std::abs(shown_ms(late_note) - 60.0) < 15.0);
+  const std::string early_note = note_with(early, "radar stamps look");
+  INFO(early_note);
+  CHECK(early_note.find("ms early against the IMU") != std::string::npos);
+  CHECK(std::abs(shown_ms(early_note) - 60.0) < 15.0);
+  CHECK(notes_with(ok, "radar stamps look") == 0);
+  CHECK(notes_with(ok, "radar time offset check: the Doppler fits the stamps") == 1);
+}
