@@ -137,6 +137,7 @@ struct Estimator::Impl {
   std::mt19937_64 sign_rng{0x51a7u};
   bool sign_check_done = false;
   bool doppler_sign_flipped_warned = false;
+  bool radar_rotation_warned = false;  ///< the sign check found the radar's velocity turned > 45 deg
   int gate_miss_windows = 0;  ///< consecutive windows whose velocity gate rejected ~everything
   int gamma_ceiling_windows = 0;  ///< consecutive windows with gamma applied >= 0.5 / sphericity_floor
   bool gamma_ceiling_warned = false;
@@ -150,6 +151,14 @@ struct Estimator::Impl {
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.
   static constexpr double kDopplerScaleWarn = 1.5;
+  /// Per moving sign-check frame, the angle [rad] between v_fit and the spline's radar
+  /// velocity: a wrong extrinsic rotation turns one against the other.
+  std::vector<double> sign_angle;
+  /// A median angle between these is noted as a wrong radar rotation [rad] (beyond the
+  /// second, a flipped sign); beyond the third the sign votes and the scale are void.
+  static constexpr double kRadarAngleWarn = 10.0 * M_PI / 180.0;
+  static constexpr double kRadarFlipAngle = 150.0 * M_PI / 180.0;
+  static constexpr double kRadarVotesVoidAngle = 45.0 * M_PI / 180.0;
   void check_doppler_sign(const sensors::RadarFrame& f, const std::vector<const sensors::ImuSample*>& imu_w,
                           const Vector3d& v_spline_R);
   /// A detection kept by the radar filter: its frame's time, LOS (radar frame), Doppler.

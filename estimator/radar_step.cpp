@@ -29,6 +29,29 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   constexpr std::int64_t kVotes = 20;
   auto conclude = [&]() {
     sign_check_done = true;
+    // The frames' direction first: a radar whose extrinsic rotation is wrong sees the
+    // ego-velocity turned. Measured on the six scenes (20 s, seed 2, full and lio) with the
+    // right rotation: a median of 2.7-5.9 deg, most of it the Doppler's elevation noise
+    // (errors in variables). Turned far from both 0 and 180 deg, the sign votes and the scale
+    // (a projection) mean nothing, and the rotation is what to name.
+    double turned = 0.0;
+    if (sign_angle.size() >= std::size_t(kVotes / 2)) {
+      std::vector<double> a = sign_angle;
+      std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
+      turned = a[a.size() / 2];
+    }
+    if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
+      const bool votes_void = turned > kRadarVotesVoidAngle;
+      radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
+      char buf[320];
+      std::snprintf(buf, sizeof buf,
+                    "warning: the radar's ego-velocity points %.0f deg away from the estimated velocity (median "
+                    "over %zu moving frames): check the rotation of T_I_R (radar -> IMU)%s",
+                    turned * 180.0 / M_PI, sign_angle.size(),
+                    votes_void ? "; the Doppler sign and scale cannot be checked against it" : "");
+      notes.push_back(buf);
+      if (votes_void) return;
+    }
     const std::int64_t n = counters.doppler_sign_agree + counters.doppler_sign_flipped;
     const std::string counts = std::to_string(counters.doppler_sign_agree) + " agree, " +
                                std::to_string(counters.doppler_sign_flipped) + " flipped";
@@ -85,6 +108,9 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   eo.inlier_threshold_mps = opt.ransac_threshold_mps;
   const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, sign_rng, eo);
   if (!ev.ok) return;
+  // Before the undecided-frame test: a radar turned by ~90 deg leaves every frame undecided.
+  if (v_spline_R.norm() > kMinSpeed && ev.v_R.norm() > kMinSpeed)
+    sign_angle.push_back(std::acos(std::clamp(ev.v_R.normalized().dot(v_spline_R.normalized()), -1.0, 1.0)));
   const double e_same = (ev.v_R - v_imu).norm(), e_flip = (ev.v_R + v_imu).norm();
   if (std::abs(e_same - e_flip) < 0.5 * kMinSpeed) return;  // undecided frame
   // The scale against the spline's velocity, not the strapdown: under a legged gait the
@@ -210,10 +236,11 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
   // A gate that rejected (nearly) everything for kGateLockout windows in a row while the
   // radar saw plenty means the prediction, not the radar, is wrong: re-acquire by RANSAC
   // — only once the Doppler sign check has concluded the sign is right: a flipped sign also
-  // empties the gate, and RANSAC on flipped Doppler would carry the estimate backwards.
+  // empties the gate, and RANSAC on flipped Doppler would carry the estimate backwards (as
+  // would RANSAC on a radar whose rotation the check found wrong).
   constexpr int kGateLockout = 3;
-  const bool gate_locked =
-      gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned;
+  const bool gate_locked = gate_miss_windows >= kGateLockout && sign_check_done && !doppler_sign_flipped_warned &&
+                           !radar_rotation_warned;
   std::vector<DopplerObs>& dop = radar_scratch.dop;
   dop.clear();
   for (const auto& f : frames) {

@@ -4,6 +4,7 @@
 // scene through run_modes (sim_run.hpp), tampering with every chunk or the calibration.
 #include <catch2/catch.hpp>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <string>
 
@@ -214,4 +215,34 @@ TEST_CASE("input checks: radar stamps late or early against the IMU are named", 
   CHECK(std::abs(shown_ms(early_note) - 60.0) < 15.0);
   CHECK(notes_with(ok, "radar stamps look") == 0);
   CHECK(notes_with(ok, "radar time offset check: the Doppler fits the stamps") == 1);
+}
+
+TEST_CASE("input checks: a wrong radar rotation is named by the sign check's frames", "[estimator]") {
+  // The estimator's T_I_R turned about the radar's z axis: the radar's ego-velocity points
+  // away from the estimated velocity by about that much. Turned 90 deg the sign votes are
+  // void (a flipped sign is not claimed); turned 25 deg they still count.
+  auto run = [](double deg) {
+    SimSpec s = spec("building", 13, 9.0, 2000);
+    s.calibration_edit = [deg](sensors::Calibration& c) {
+      c.T_I_R.R = c.T_I_R.R * Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    };
+    return run_full(s);
+  };
+  auto shown_deg = [](const std::string& note) {
+    const std::size_t at = note.find("ego-velocity points ");
+    return at == std::string::npos ? NAN : std::stod(note.substr(at + 20));
+  };
+  const estimator::RunRecord r90 = run(90.0), r25 = run(25.0), ok = run(0.0);
+  const std::string n90 = note_with(r90, "ego-velocity points"), n25 = note_with(r25, "ego-velocity points");
+  INFO(n90 << "\n" << n25);
+  CHECK(shown_deg(n90) > 60.0);
+  CHECK(shown_deg(n90) < 120.0);
+  CHECK(n90.find("cannot be checked") != std::string::npos);
+  CHECK(notes_with(r90, "sign disagrees") == 0);
+  CHECK(shown_deg(n25) > 12.0);
+  CHECK(shown_deg(n25) < 35.0);
+  CHECK(n25.find("cannot be checked") == std::string::npos);
+  CHECK(notes_with(r25, "radar Doppler sign agrees") == 1);
+  CHECK(notes_with(ok, "ego-velocity points") == 0);
+  CHECK(notes_with(ok, "radar Doppler sign agrees") == 1);
 }
