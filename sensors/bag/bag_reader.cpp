@@ -84,6 +84,12 @@ BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* f
         *detail = "metadata.yaml lists " + f + ", which does not exist";
         return BagFormat::kUnknown;
       }
+      if (ends_with(f, ".zstd") || ends_with(f, ".lz4")) {
+        *detail = "metadata.yaml lists " + f + ", compressed as a whole file (rosbag2 compression_mode: file): "
+                  "decompress it first (zstd -d / lz4 -d, then list the plain file), or record with MCAP's own "
+                  "chunk compression";
+        return BagFormat::kUnknown;
+      }
       if (!ends_with(f, ext)) {
         *detail = "metadata.yaml lists " + f + " in a bag of " + (mcap ? "MCAP" : "sqlite3") + " storage";
         return BagFormat::kUnknown;

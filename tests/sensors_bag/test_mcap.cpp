@@ -241,6 +241,13 @@ TEST_CASE("a ROS 2 bag directory of MCAP files is read in the listed order", "[b
       << "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [part_0.mcap, gone.mcap]\n";
   CHECK_FALSE(r.open(dir, imu_config(), &err));
   CHECK(contains(err, "gone.mcap, which does not exist"));
+  // rosbag2's whole-file compression: named, with what to do.
+  fs::copy_file(dir + "/part_0.mcap", dir + "/part_0.mcap.zstd");
+  std::ofstream(dir + "/metadata.yaml")
+      << "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  compression_format: zstd\n"
+         "  compression_mode: FILE\n  relative_file_paths: [part_0.mcap.zstd]\n";
+  CHECK_FALSE(r.open(dir, imu_config(), &err));
+  CHECK(contains(err, "compressed as a whole file"));
 }
 
 TEST_CASE("corrupt and cut-short MCAP files are errors naming the file and the place", "[bag][mcap][errors]") {
