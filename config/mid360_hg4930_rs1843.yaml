@@ -41,7 +41,9 @@ bag:
     doppler_sign: 1
   lidar:
     # livox_ros_driver2 with xfer_format 0 (PointCloud2, PointXYZRTLT): per-point
-    # `timestamp` float64, absolute nanoseconds.
+    # `timestamp` float64, absolute nanoseconds. With xfer_format 1 (livox_ros_driver2 /
+    # livox_ros_driver CustomMsg, as FAST-LIO-style recordings use) the reader sees the
+    # topic's type and takes timebase + offset_time instead; time_layout does not apply.
     time_layout: absolute_ns
     scan_period_s: 0.1     # Mid-360 user manual: frame rate 10 Hz (typical)
     min_range_m: 0.1       # Mid-360 close-range blind zone ~0.1 m (recalled; assumed)

@@ -229,7 +229,7 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
                               "carry no seq); use bag_order");
   const std::vector<std::tuple<std::string, std::string, std::string>> wanted = {
       {"imu_topic", config.imu_topic, type_name("sensor_msgs", "Imu", enc)},
-      {"lidar_topic", config.lidar_topic, type_name("sensor_msgs", "PointCloud2", enc)},
+      {"lidar_topic", config.lidar_topic, type_name("sensor_msgs", "PointCloud2", enc)},  // or Livox
       {"radar_topic", config.radar_topic, type_name("sensor_msgs", "PointCloud2", enc)},
       {"radar_trigger_topic", config.radar_trigger_topic, type_name("std_msgs", "Header", enc)}};
   message_count_ = 0;
@@ -244,9 +244,14 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
       return fail(error, path + ": " + key + " '" + topic + "' is not in the bag; topics:" +
                              (have.empty() ? std::string(" none") : have));
     }
-    if (found->type != type)
-      return fail(error, path + ": " + key + " '" + topic + "' has type " + found->type +
-                             ", expected " + type);
+    // The LiDAR may come as Livox's CustomMsg instead of a PointCloud2 (xfer_format 1).
+    const bool livox = key == std::string("lidar_topic") && is_livox_custom_type(found->type, enc);
+    if (key == std::string("lidar_topic")) lidar_livox_ = livox;
+    if (found->type != type && !livox)
+      return fail(error, path + ": " + key + " '" + topic + "' has type " + found->type + ", expected " + type +
+                             (key == std::string("lidar_topic")
+                                  ? " or " + type_name("livox_ros_driver2", "CustomMsg", enc)
+                                  : std::string()));
     message_count_ += found->count;
   }
   sequence_ = config.sequence.empty() ? fs::path(path).filename().replace_extension().string()
@@ -340,6 +345,7 @@ bool BagReader::read(const BagSink& sink, std::string* error,
   };
 
   PointCloud2Msg cloud;
+  LivoxCustomMsg livox;
   auto visit = [&](const RawMessage& raw) -> bool {
     const std::string& topic = *raw.topic;
     ++stats_.messages;
@@ -433,6 +439,25 @@ bool BagReader::read(const BagSink& sink, std::string* error,
       }
       last_radar = f.t;
       return push(f.t, "radar", std::move(f));
+    }
+    if (topic == c.lidar_topic && lidar_livox_) {
+      if (!decode(raw.data, raw.size, enc, &livox, &err)) return bad(err);
+      if (livox.timebase == 0) {
+        skip("lidar: zero Livox timebase");
+        return true;
+      }
+      LidarScan s;
+      livox_scan(livox, c.lidar, scan_period_s, &s, &stats_.lidar_drops);
+      if (s.points.empty()) {
+        skip("lidar: no valid points");
+        return true;
+      }
+      if (!(s.t_end > last_scan)) {
+        skip("lidar: time not increasing");
+        return true;
+      }
+      last_scan = s.t_end;
+      return push(s.t_end, "lidar", std::move(s));
     }
     if (topic == c.lidar_topic) {
       if (!decode(raw.data, raw.size, enc, &cloud, &err)) return bad(err);

@@ -8,7 +8,8 @@
 //
 // Formats: ROS 1 (file starting "#ROSBAG V2.0"), ROS 2 sqlite3 (a .db3 file, or a bag
 // directory whose metadata.yaml lists .db3 files), MCAP (a .mcap file or such a directory;
-// zstd, lz4 or uncompressed chunks; CDR or ROS 1 message encoding).
+// zstd, lz4 or uncompressed chunks; CDR or ROS 1 message encoding). The LiDAR topic may be
+// a sensor_msgs/PointCloud2 or a Livox CustomMsg (livox_ros_driver / livox_ros_driver2).
 //
 // Times are the sensors' header stamps (never the recorder's bag time, which is another
 // clock). A radar frame's time is its header stamp — or, when the driver publishes zero
@@ -108,6 +109,7 @@ class BagReader {
   std::string path_, sequence_;
   BagConfig config_;
   BagFormat format_ = BagFormat::kUnknown;
+  bool lidar_livox_ = false;  ///< the LiDAR topic carries Livox CustomMsg, not PointCloud2
   std::unique_ptr<Storage> storage_;
   std::int64_t message_count_ = 0;
   BagStats stats_;

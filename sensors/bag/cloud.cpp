@@ -191,6 +191,39 @@ bool lidar_scan(const PointCloud2Msg& c, const LidarReadOptions& opt, double sca
   return true;
 }
 
+bool livox_scan(const LivoxCustomMsg& m, const LidarReadOptions& opt, double scan_period_s, LidarScan* out,
+                PointDrops* drops) {
+  out->points.clear();
+  out->points.reserve(m.points.size());
+  const double min_r2 = opt.min_range_m * opt.min_range_m;
+  for (const LivoxPointMsg& p : m.points) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) {
+      ++drops->non_finite;
+      continue;
+    }
+    const Eigen::Vector3f x(p.x, p.y, p.z);
+    if (double(x.squaredNorm()) < min_r2) {
+      ++drops->too_close;
+      continue;
+    }
+    // Whole seconds and the rest apart: nanoseconds since 1970 exceed a double's 53 bits.
+    const std::uint64_t ns = m.timebase + p.offset_time;
+    LidarPoint q;
+    q.t = double(ns / 1000000000u) + 1e-9 * double(ns % 1000000000u);
+    q.p_L = x;
+    q.intensity = float(p.reflectivity);
+    out->points.push_back(q);
+  }
+  std::stable_sort(out->points.begin(), out->points.end(),
+                   [](const LidarPoint& a, const LidarPoint& b) { return a.t < b.t; });
+  const std::uint64_t base = m.timebase;
+  out->t_start = out->points.empty() ? double(base / 1000000000u) + 1e-9 * double(base % 1000000000u)
+                                     : out->points.front().t;
+  out->t_end = out->t_start + scan_period_s;
+  if (!out->points.empty()) out->t_end = std::max(out->t_end, out->points.back().t + 1e-6);
+  return true;
+}
+
 PointCloud2Msg make_cloud(const HeaderMsg& header, const std::vector<PointFieldMsg>& fields,
                           std::uint32_t point_step,
                           const std::vector<std::vector<double>>& columns, bool big_endian) {

@@ -52,6 +52,13 @@ bool radar_detections(const PointCloud2Msg& cloud, const RadarReadOptions& opt,
 bool lidar_scan(const PointCloud2Msg& cloud, const LidarReadOptions& opt, double scan_period_s,
                 LidarScan* out, PointDrops* drops, std::string* error);
 
+/// Livox CustomMsg -> scan: point times timebase + offset_time (absolute, the driver's clock),
+/// sorted (stable); t_start the earliest, t_end as lidar_scan's. opt's time layout and field
+/// names do not apply (the message has fixed fields); min_range_m does; intensity is the
+/// reflectivity.
+bool livox_scan(const LivoxCustomMsg& msg, const LidarReadOptions& opt, double scan_period_s, LidarScan* out,
+                PointDrops* drops);
+
 /// Builds a cloud (little-endian, height 1) from named float/double/uint32 columns; used to
 /// write test bags. `columns[i]` holds one value per point for fields[i].
 PointCloud2Msg make_cloud(const HeaderMsg& header, const std::vector<PointFieldMsg>& fields,

@@ -275,6 +275,54 @@ bool decode(const std::uint8_t* b, std::size_t n, Encoding enc, PointCloud2Msg* 
   }, error);
 }
 
+bool is_livox_custom_type(const std::string& type, Encoding enc) {
+  for (const char* pkg : {"livox_ros_driver", "livox_ros_driver2"})
+    if (type == type_name(pkg, "CustomMsg", enc)) return true;
+  return false;
+}
+
+bool decode(const std::uint8_t* b, std::size_t n, Encoding enc, LivoxCustomMsg* out, std::string* error) {
+  // A point is 19 bytes packed (ROS 1); in CDR each uint32 offset_time aligns to 4, so 20
+  // apart, the last one 19 long.
+  constexpr std::size_t kPointBytes = 19;
+  return guarded([&] {
+    LivoxCustomMsg m;
+    if (enc == Encoding::kRos1) {
+      Ros1In in(b, n);
+      m.header = ros1_header(in);
+      m.timebase = in.get<std::uint64_t>("timebase");
+      m.point_num = in.get<std::uint32_t>("point_num");
+      m.lidar_id = in.get<std::uint8_t>("lidar_id");
+      for (int i = 0; i < 3; ++i) in.get<std::uint8_t>("rsvd");
+      const std::uint32_t np = in.get<std::uint32_t>("points length");
+      if (std::size_t(np) * kPointBytes > in.remaining())
+        throw DecodeError("truncated: points claims " + std::to_string(np) + " entries but only " +
+                          std::to_string(in.remaining()) + " bytes are left");
+      m.points.resize(np);
+      for (auto& p : m.points) {
+        p.offset_time = in.get<std::uint32_t>("point.offset_time");
+        p.x = in.get<float>("point.x");
+        p.y = in.get<float>("point.y");
+        p.z = in.get<float>("point.z");
+        p.reflectivity = in.get<std::uint8_t>("point.reflectivity");
+        p.tag = in.get<std::uint8_t>("point.tag");
+        p.line = in.get<std::uint8_t>("point.line");
+      }
+    } else {
+      CdrIn in(b, n);
+      m.header = cdr_header(in);
+      std::uint8_t rsvd[3];
+      in.cdr >> m.timebase >> m.point_num >> m.lidar_id;
+      in.cdr.deserializeArray(rsvd, 3);
+      const std::uint32_t np = in.length(kPointBytes, "points");
+      m.points.resize(np);
+      for (auto& p : m.points) in.cdr >> p.offset_time >> p.x >> p.y >> p.z >> p.reflectivity >> p.tag >> p.line;
+    }
+    check_stamp(m.header);
+    *out = std::move(m);
+  }, error);
+}
+
 std::vector<std::uint8_t> encode(const HeaderMsg& h, Encoding enc) {
   if (enc == Encoding::kRos1) {
     Ros1Out out;
@@ -343,6 +391,36 @@ std::vector<std::uint8_t> encode(const PointCloud2Msg& m, Encoding enc) {
   out.cdr << m.is_bigendian << m.point_step << m.row_step << std::uint32_t(m.data.size());
   if (!m.data.empty()) out.cdr.serializeArray(m.data.data(), m.data.size());
   out.cdr << m.is_dense;
+  return out.bytes();
+}
+
+std::vector<std::uint8_t> encode(const LivoxCustomMsg& m, Encoding enc) {
+  const std::uint8_t rsvd[3] = {0, 0, 0};
+  if (enc == Encoding::kRos1) {
+    Ros1Out out;
+    ros1_header(out, m.header);
+    out.put<std::uint64_t>(m.timebase);
+    out.put<std::uint32_t>(m.point_num);
+    out.put<std::uint8_t>(m.lidar_id);
+    for (std::uint8_t r : rsvd) out.put<std::uint8_t>(r);
+    out.put<std::uint32_t>(std::uint32_t(m.points.size()));
+    for (const auto& p : m.points) {
+      out.put<std::uint32_t>(p.offset_time);
+      out.put<float>(p.x);
+      out.put<float>(p.y);
+      out.put<float>(p.z);
+      out.put<std::uint8_t>(p.reflectivity);
+      out.put<std::uint8_t>(p.tag);
+      out.put<std::uint8_t>(p.line);
+    }
+    return out.b_;
+  }
+  CdrOut out(64 + m.header.frame_id.size() + 20 * m.points.size());
+  cdr_header(out, m.header);
+  out.cdr << m.timebase << m.point_num << m.lidar_id;
+  out.cdr.serializeArray(rsvd, 3);
+  out.cdr << std::uint32_t(m.points.size());
+  for (const auto& p : m.points) out.cdr << p.offset_time << p.x << p.y << p.z << p.reflectivity << p.tag << p.line;
   return out.bytes();
 }
 

@@ -1,6 +1,7 @@
 #pragma once
-// The three ROS message types trail-odom reads (std_msgs/Header, sensor_msgs/Imu,
-// sensor_msgs/PointCloud2), decoded by hand from their serialized bytes — ROS 1
+// The ROS message types trail-odom reads (std_msgs/Header, sensor_msgs/Imu,
+// sensor_msgs/PointCloud2, and Livox's CustomMsg, the point format livox_ros_driver and
+// livox_ros_driver2 publish with xfer_format 1), decoded by hand from their serialized bytes — ROS 1
 // serialization (little-endian, packed, uint32-length strings and arrays) or ROS 2 CDR
 // (encapsulation header, natural alignment, NUL-terminated strings) — so no
 // message-generation package is needed. Encoders are the exact inverses (used to write
@@ -61,6 +62,27 @@ struct PointCloud2Msg {
   bool is_dense = true;
 };
 
+/// One point of a Livox CustomMsg (livox_ros_driver{,2} CustomPoint.msg).
+struct LivoxPointMsg {
+  std::uint32_t offset_time = 0;  ///< [ns] after the message's timebase
+  float x = 0, y = 0, z = 0;      ///< [m], LiDAR frame
+  std::uint8_t reflectivity = 0, tag = 0, line = 0;
+};
+
+/// livox_ros_driver{,2}/CustomMsg: header, timebase (the first point's time [ns], on the
+/// driver's clock), point_num, lidar_id, 3 reserved bytes, the points.
+struct LivoxCustomMsg {
+  HeaderMsg header;
+  std::uint64_t timebase = 0;
+  std::uint32_t point_num = 0;
+  std::uint8_t lidar_id = 0;
+  std::vector<LivoxPointMsg> points;
+};
+
+/// True for the type names the Livox drivers publish CustomMsg under (livox_ros_driver or
+/// livox_ros_driver2; "pkg/CustomMsg" in ROS 1, "pkg/msg/CustomMsg" in ROS 2).
+bool is_livox_custom_type(const std::string& type, Encoding enc);
+
 /// ROS type names as a bag stores them: ROS 1 "sensor_msgs/Imu", ROS 2 "sensor_msgs/msg/Imu".
 std::string type_name(const std::string& package, const std::string& msg, Encoding enc);
 
@@ -70,10 +92,13 @@ bool decode(const std::uint8_t* bytes, std::size_t size, Encoding enc, ImuMsg* o
             std::string* error);
 bool decode(const std::uint8_t* bytes, std::size_t size, Encoding enc, PointCloud2Msg* out,
             std::string* error);
+bool decode(const std::uint8_t* bytes, std::size_t size, Encoding enc, LivoxCustomMsg* out,
+            std::string* error);
 
 std::vector<std::uint8_t> encode(const HeaderMsg& msg, Encoding enc);
 std::vector<std::uint8_t> encode(const ImuMsg& msg, Encoding enc);
 std::vector<std::uint8_t> encode(const PointCloud2Msg& msg, Encoding enc);
+std::vector<std::uint8_t> encode(const LivoxCustomMsg& msg, Encoding enc);
 
 /// ROS 1 md5sum and message definition of the three types (written into ROS 1 bags'
 /// connection records so that ROS tools accept them).

@@ -194,6 +194,12 @@ int main(int argc, char** argv) {
     put("messages", "header" + sfx, std::uint8_t(e | 0 << 1), encode(header(1600000000.5, 9, "radar"), enc));
     put("messages", "imu" + sfx, std::uint8_t(e | 1 << 1), encode(im, enc));
     put("messages", "cloud" + sfx, std::uint8_t(e | 2 << 1), encode(radar_cloud(0, im.header), enc));
+    LivoxCustomMsg lv;
+    lv.header = header(1600000000.25, 3, "livox");
+    lv.timebase = 1600000000250000000ull;
+    lv.points = {{0, 3.0f, 0.5f, 0.2f, 40, 0, 0}, {40000, -4.0f, 1.0f, 1.0f, 90, 0, 2}};
+    lv.point_num = 2;
+    put("messages", "livox" + sfx, std::uint8_t(e | 3 << 1), encode(lv, enc));
     // PointCloud2 conversion: bits 1-2 radar layout, bits 3-4 LiDAR time layout.
     for (int layout = 0; layout < 3; ++layout) {
       put("pointcloud2", "radar" + std::to_string(layout) + sfx, std::uint8_t(e | layout << 1),

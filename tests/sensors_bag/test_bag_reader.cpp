@@ -221,6 +221,75 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox na
   }
 }
 
+TEST_CASE("Livox CustomMsg scans: absolute times from timebase + offset_time, in every bag kind", "[bag][lidar][livox]") {
+  for (const BagKind& kind : all_bag_kinds()) {
+    INFO(kind.name);
+    const std::string path = bag_path("bag_livox", kind);
+    const double stamp = kT0 + 0.2;
+    LivoxCustomMsg m;
+    m.header = header_at(stamp, 0, "livox_frame");
+    m.timebase = std::uint64_t(std::llround(stamp * 1e9));
+    // Written out of time order (as the Mid-360's interleaved lines come), plus a NaN and a
+    // zero-range point, both dropped.
+    const std::uint32_t offs[4] = {50000000, 0, 99000000, 1000};
+    for (int i = 0; i < 4; ++i)
+      m.points.push_back({offs[i], 2.0f + float(i), -1.0f, 0.5f, std::uint8_t(10 * i), 0, std::uint8_t(i % 4)});
+    m.points.push_back({2000, std::nanf(""), 0, 0, 0, 0, 0});
+    m.points.push_back({3000, 0, 0, 0, 0, 0, 0});
+    m.point_num = std::uint32_t(m.points.size());
+    {
+      FixtureBag b(path, kind);
+      write_imu(&b, kT0, kT0 + 1.0);
+      const std::string type = kind.enc == Encoding::kRos1 ? "livox_ros_driver/CustomMsg" : "livox_ros_driver2/msg/CustomMsg";
+      b.raw("/livox/lidar", type, encode(m, kind.enc), stamp + 0.11);
+      b.close();
+    }
+    BagConfig c = base_config();
+    c.radar_topic.clear();
+    c.lidar_topic = "/livox/lidar";
+    c.lidar.scan_period_s = 0.1;
+    BagReader r;
+    std::string err;
+    REQUIRE_OK(r.open(path, c, &err));
+    std::vector<ImuSample> imu;
+    std::vector<RadarFrame> radar;
+    std::vector<LidarScan> scans;
+    std::vector<Delivery> order;
+    REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
+    check_time_order(order);
+    REQUIRE(scans.size() == 1);
+    const LidarScan& s = scans[0];
+    REQUIRE(s.points.size() == 4);
+    const double want_t[4] = {0.0, 1e-6, 0.05, 0.099};
+    const float want_x[4] = {3.0f, 5.0f, 2.0f, 4.0f};  // offsets 0, 1000, 5e7, 9.9e7 ns
+    for (int i = 0; i < 4; ++i) {
+      CHECK(s.points[std::size_t(i)].t == Approx(stamp + want_t[i]).margin(1e-6));
+      CHECK(s.points[std::size_t(i)].p_L.x() == want_x[i]);
+      CHECK(s.points[std::size_t(i)].intensity == 10.0f * (want_x[i] - 2.0f));
+    }
+    CHECK(s.points[1].t > s.points[0].t);  // 1 us apart: whole seconds kept apart from the rest
+    CHECK(s.t_start == s.points[0].t);
+    CHECK(s.t_end == Approx(stamp + 0.1).margin(1e-6));
+    CHECK(r.stats().lidar_drops.non_finite == 1);
+    CHECK(r.stats().lidar_drops.too_close == 1);
+  }
+  // Another type on the LiDAR topic names both accepted types.
+  const std::string path = bag_path("bag_livox_wrong", Encoding::kCdr);
+  {
+    FixtureBag b(path, Encoding::kCdr);
+    write_imu(&b, kT0, kT0 + 0.1);
+    b.raw("/livox/lidar", "livox_ros_driver2/msg/CustomPoint", encode(HeaderMsg{}, Encoding::kCdr), kT0 + 0.05);
+    b.close();
+  }
+  BagConfig c = base_config();
+  c.radar_topic.clear();
+  c.lidar_topic = "/livox/lidar";
+  BagReader r;
+  std::string err;
+  CHECK_FALSE(r.open(path, c, &err));
+  CHECK(contains(err, "expected sensor_msgs/msg/PointCloud2 or livox_ros_driver2/msg/CustomMsg"));
+}
+
 namespace {
 // Triggers every 0.1 s, each cloud recorded 0.124 s after its trigger (so after the next
 // trigger too), cloud header stamps zero — the ti_mmwave_rospkg timing. Trigger 3 has no

@@ -202,3 +202,86 @@ TEST_CASE("a cloud whose data is shorter than its geometry is a truncation error
   CHECK_FALSE(check_cloud_geometry(c, &err));
   CHECK(contains(err, "row_step"));
 }
+
+TEST_CASE("Livox CustomMsg decodes from hand-written bytes in both encodings", "[bag][messages][livox]") {
+  // Header {sec 3, nsec 4, "f"}, timebase 1.7e18 + 5 ns, point_num 2, lidar_id 7, rsvd, and
+  // two points. ROS 1: packed, 19 bytes a point. CDR: timebase aligned to 8 (payload offset
+  // 16), each point's offset_time to 4 (points 20 apart, one byte of padding between).
+  const std::uint64_t timebase = 1700000000000000005ull;
+  struct P {
+    std::uint32_t off;
+    float x, y, z;
+    std::uint8_t refl, tag, line;
+  };
+  const P pts[2] = {{0, 1.5f, -2.0f, 0.25f, 10, 0x10, 1}, {1000, 3.0f, 4.0f, -1.0f, 200, 0, 3}};
+  std::vector<std::uint8_t> r1;
+  put<std::uint32_t>(&r1, 9);  // seq
+  put<std::uint32_t>(&r1, 3);
+  put<std::uint32_t>(&r1, 4);
+  put<std::uint32_t>(&r1, 1);
+  r1.push_back('f');
+  put<std::uint64_t>(&r1, timebase);
+  put<std::uint32_t>(&r1, 2);
+  r1.push_back(7);
+  r1.insert(r1.end(), 3, 0);
+  put<std::uint32_t>(&r1, 2);
+  for (const P& p : pts) {
+    put<std::uint32_t>(&r1, p.off);
+    put<float>(&r1, p.x);
+    put<float>(&r1, p.y);
+    put<float>(&r1, p.z);
+    r1.push_back(p.refl);
+    r1.push_back(p.tag);
+    r1.push_back(p.line);
+  }
+  std::vector<std::uint8_t> cdr = {0x00, 0x01, 0x00, 0x00};
+  put<std::int32_t>(&cdr, 3);
+  put<std::uint32_t>(&cdr, 4);
+  put<std::uint32_t>(&cdr, 2);
+  cdr.push_back('f');
+  cdr.push_back(0);
+  cdr.insert(cdr.end(), 2, 0);  // payload 14 -> 16
+  put<std::uint64_t>(&cdr, timebase);
+  put<std::uint32_t>(&cdr, 2);
+  cdr.push_back(7);
+  cdr.insert(cdr.end(), 3, 0);
+  put<std::uint32_t>(&cdr, 2);  // payload 32
+  for (int i = 0; i < 2; ++i) {
+    const P& p = pts[i];
+    put<std::uint32_t>(&cdr, p.off);
+    put<float>(&cdr, p.x);
+    put<float>(&cdr, p.y);
+    put<float>(&cdr, p.z);
+    cdr.push_back(p.refl);
+    cdr.push_back(p.tag);
+    cdr.push_back(p.line);
+    if (i == 0) cdr.push_back(0);  // the next offset_time aligns to 4
+  }
+  for (Encoding enc : {Encoding::kRos1, Encoding::kCdr}) {
+    const std::vector<std::uint8_t>& b = enc == Encoding::kRos1 ? r1 : cdr;
+    INFO((enc == Encoding::kRos1 ? "ros1" : "cdr"));
+    LivoxCustomMsg m;
+    std::string err;
+    REQUIRE(decode(b.data(), b.size(), enc, &m, &err));
+    CHECK(m.header.sec == 3);
+    CHECK(m.header.frame_id == "f");
+    CHECK(m.timebase == timebase);
+    CHECK(m.point_num == 2);
+    CHECK(m.lidar_id == 7);
+    REQUIRE(m.points.size() == 2);
+    CHECK(m.points[1].offset_time == 1000);
+    CHECK(m.points[1].y == 4.0f);
+    CHECK(m.points[1].reflectivity == 200);
+    CHECK(m.points[1].line == 3);
+    CHECK(m.points[0].tag == 0x10);
+    if (enc == Encoding::kCdr) m.header.seq = 0;
+    CHECK(encode(m, enc) == b);
+    for (std::size_t n = 0; n < b.size(); ++n) {
+      LivoxCustomMsg out;
+      CHECK_FALSE(decode(b.data(), n, enc, &out, &err));
+    }
+    CHECK(contains(err, "truncated"));
+    CHECK(is_livox_custom_type(enc == Encoding::kRos1 ? "livox_ros_driver/CustomMsg" : "livox_ros_driver2/msg/CustomMsg", enc));
+    CHECK_FALSE(is_livox_custom_type("sensor_msgs/PointCloud2", enc));
+  }
+}
