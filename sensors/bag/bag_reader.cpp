@@ -440,34 +440,24 @@ bool BagReader::read(const BagSink& sink, std::string* error,
       last_radar = f.t;
       return push(f.t, "radar", std::move(f));
     }
-    if (topic == c.lidar_topic && lidar_livox_) {
-      if (!decode(raw.data, raw.size, enc, &livox, &err)) return bad(err);
-      if (livox.timebase == 0) {
-        skip("lidar: zero Livox timebase");
-        return true;
-      }
-      LidarScan s;
-      livox_scan(livox, c.lidar, scan_period_s, &s, &stats_.lidar_drops);
-      if (s.points.empty()) {
-        skip("lidar: no valid points");
-        return true;
-      }
-      if (!(s.t_end > last_scan)) {
-        skip("lidar: time not increasing");
-        return true;
-      }
-      last_scan = s.t_end;
-      return push(s.t_end, "lidar", std::move(s));
-    }
     if (topic == c.lidar_topic) {
-      if (!decode(raw.data, raw.size, enc, &cloud, &err)) return bad(err);
-      if (cloud.header.stamp_is_zero() && c.lidar.time_layout != LidarTimeLayout::kAbsoluteS &&
-          c.lidar.time_layout != LidarTimeLayout::kAbsoluteNs) {
-        skip("lidar: zero header stamp");
-        return true;
-      }
       LidarScan s;
-      if (!lidar_scan(cloud, c.lidar, scan_period_s, &s, &stats_.lidar_drops, &err)) return bad(err);
+      if (lidar_livox_) {
+        if (!decode(raw.data, raw.size, enc, &livox, &err)) return bad(err);
+        if (livox.timebase == 0) {
+          skip("lidar: zero Livox timebase");
+          return true;
+        }
+        livox_scan(livox, c.lidar, scan_period_s, &s, &stats_.lidar_drops);
+      } else {
+        if (!decode(raw.data, raw.size, enc, &cloud, &err)) return bad(err);
+        if (cloud.header.stamp_is_zero() && c.lidar.time_layout != LidarTimeLayout::kAbsoluteS &&
+            c.lidar.time_layout != LidarTimeLayout::kAbsoluteNs) {
+          skip("lidar: zero header stamp");
+          return true;
+        }
+        if (!lidar_scan(cloud, c.lidar, scan_period_s, &s, &stats_.lidar_drops, &err)) return bad(err);
+      }
       if (s.points.empty()) {
         skip("lidar: no valid points");
         return true;

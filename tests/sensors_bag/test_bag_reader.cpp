@@ -76,6 +76,19 @@ void check_time_order(const std::vector<Delivery>& order) {
   }
 }
 
+// Opens `path` with c and reads it, deliveries in time order; the scans delivered.
+std::vector<LidarScan> read_scans(BagReader* r, const std::string& path, const BagConfig& c) {
+  std::string err;
+  REQUIRE_OK(r->open(path, c, &err));
+  std::vector<ImuSample> imu;
+  std::vector<RadarFrame> radar;
+  std::vector<LidarScan> scans;
+  std::vector<Delivery> order;
+  REQUIRE_OK(read_everything(r, &imu, &radar, &scans, &order, &err));
+  check_time_order(order);
+  return scans;
+}
+
 }  // namespace
 
 TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][radar]") {
@@ -193,14 +206,7 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox na
       REQUIRE(parse_lidar_time_layout(layout, &c.lidar.time_layout));
       c.lidar.fields.time = default_lidar_time_field(c.lidar.time_layout);
       BagReader r;
-      std::string err;
-      REQUIRE_OK(r.open(path, c, &err));
-      std::vector<ImuSample> imu;
-      std::vector<RadarFrame> radar;
-      std::vector<LidarScan> scans;
-      std::vector<Delivery> order;
-      REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
-      check_time_order(order);
+      const std::vector<LidarScan> scans = read_scans(&r, path, c);
       REQUIRE(scans.size() == 1);
       const LidarScan& s = scans[0];
       CHECK(s.id == 0);
@@ -249,14 +255,7 @@ TEST_CASE("Livox CustomMsg scans: absolute times from timebase + offset_time, in
     c.lidar_topic = "/livox/lidar";
     c.lidar.scan_period_s = 0.1;
     BagReader r;
-    std::string err;
-    REQUIRE_OK(r.open(path, c, &err));
-    std::vector<ImuSample> imu;
-    std::vector<RadarFrame> radar;
-    std::vector<LidarScan> scans;
-    std::vector<Delivery> order;
-    REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
-    check_time_order(order);
+    const std::vector<LidarScan> scans = read_scans(&r, path, c);
     REQUIRE(scans.size() == 1);
     const LidarScan& s = scans[0];
     REQUIRE(s.points.size() == 4);

@@ -21,6 +21,15 @@ namespace fs = std::filesystem;
 namespace {
 const std::string kBag = std::string(TRAIL_SHARED_DIR) + "/data/real/ti_mmwave_rospkg_demo.bag";
 const std::string kPreset = std::string(TRAIL_SOURCE_DIR) + "/config/ti_mmwave_demo.yaml";
+
+// `path` read with the preset into *imu and *radar (*c: the preset's config).
+void read_with_preset(const std::string& path, BagReader* r, std::vector<ImuSample>* imu,
+                      std::vector<RadarFrame>* radar, BagConfig* c) {
+  std::string err;
+  if (!load_bag_config_yaml(kPreset, c, &err)) FAIL(err);
+  if (!r->open(path, *c, &err)) FAIL(err);
+  if (!r->read_all(imu, radar, nullptr, &err)) FAIL(err);
+}
 }  // namespace
 
 TEST_CASE("real recording: ti_mmwave_rospkg demo bag reads completely and plausibly", "[bag][real]") {
@@ -29,14 +38,12 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag reads completely and plausi
     return;
   }
   BagConfig c;
-  std::string err;
-  if (!load_bag_config_yaml(kPreset, &c, &err)) FAIL(err);
   BagReader r;
-  if (!r.open(kBag, c, &err)) FAIL(err);
-  CHECK(r.format() == BagFormat::kRos1);
   std::vector<ImuSample> imu;
   std::vector<RadarFrame> radar;
-  if (!r.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
+  read_with_preset(kBag, &r, &imu, &radar, &c);
+  CHECK(r.format() == BagFormat::kRos1);
+  std::string err;
   const BagStats& st = r.stats();
   for (const auto& line : st.summary()) UNSCOPED_INFO(line);
 
@@ -128,13 +135,10 @@ TEST_CASE("real recording: preset extrinsic and Doppler sign agree with the IMU"
     return;
   }
   BagConfig c;
-  std::string err;
-  if (!load_bag_config_yaml(kPreset, &c, &err)) FAIL(err);
   BagReader r;
-  if (!r.open(kBag, c, &err)) FAIL(err);
   std::vector<ImuSample> imu;
   std::vector<RadarFrame> radar;
-  if (!r.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
+  read_with_preset(kBag, &r, &imu, &radar, &c);
   // Motion starts at the first frame whose ego speed exceeds 0.2 m/s (the rig stands still
   // for ~13 s first); IMU strapdown from 0.5 s before, biases and gravity from the second
   // before that, is compared with R_I_R v_R over the next 1.5 s.
@@ -195,13 +199,11 @@ TEST_CASE("real recording: rewritten as MCAP (zstd and lz4), it reads back ident
     return;
   }
   BagConfig c;
-  std::string err;
-  if (!load_bag_config_yaml(kPreset, &c, &err)) FAIL(err);
   BagReader direct;
-  if (!direct.open(kBag, c, &err)) FAIL(err);
   std::vector<ImuSample> imu;
   std::vector<RadarFrame> radar;
-  if (!direct.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
+  read_with_preset(kBag, &direct, &imu, &radar, &c);
+  std::string err;
 
   // Every message of the bag, bytes and record times as stored, into MCAP files.
   auto ros1 = open_ros1_storage(kBag, &err);
@@ -225,12 +227,11 @@ TEST_CASE("real recording: rewritten as MCAP (zstd and lz4), it reads back ident
       if (!ok || !w->close(&err)) FAIL(err);
     }
     BagReader r;
-    if (!r.open(path, c, &err)) FAIL(err);
-    CHECK(r.format() == BagFormat::kMcap);
-    CHECK(r.message_count() == direct.message_count());
     std::vector<ImuSample> imu2;
     std::vector<RadarFrame> radar2;
-    if (!r.read_all(&imu2, &radar2, nullptr, &err)) FAIL(err);
+    read_with_preset(path, &r, &imu2, &radar2, &c);
+    CHECK(r.format() == BagFormat::kMcap);
+    CHECK(r.message_count() == direct.message_count());
     fs::remove(path);
     CHECK(r.stats().summary() == direct.stats().summary());
     REQUIRE(imu2.size() == imu.size());
