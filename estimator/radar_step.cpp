@@ -185,7 +185,7 @@ void Estimator::Impl::conclude_time_offset() {
   if (c.detections == 0) return;  // no radar used after start-up: nothing to say
   constexpr std::int64_t kMinDetections = 2000;
   constexpr double kNoteLag = 0.015;  // [s] smaller offsets are not noted
-  char buf[400];
+  char buf[480];
   if (c.detections < kMinDetections) {
     std::snprintf(buf, sizeof buf, "radar time offset check: too few Doppler detections to tell (%lld)",
                   static_cast<long long>(c.detections));
@@ -214,9 +214,11 @@ void Estimator::Impl::conclude_time_offset() {
     std::snprintf(buf, sizeof buf,
                   "warning: radar stamps look %.0f ms %s against the IMU%s: the Doppler fits best with the frame "
                   "times shifted by that much (residual RMS %.3f m/s, %.3f as stamped; %lld detections in %lld "
-                  "frames); check the radar's time stamping (driver latency, trigger, radar_frame_ms)",
+                  "frames); check the radar's time stamping (driver latency, trigger, radar_frame_ms), or set "
+                  "the calibration's radar_time_offset_s to %.3f",
                   1e3 * std::abs(lag), lag > 0 ? "late" : "early", edge ? " or more (the search ends there)" : "",
-                  rms_best, rms_zero, static_cast<long long>(c.detections), static_cast<long long>(c.frames));
+                  rms_best, rms_zero, static_cast<long long>(c.detections), static_cast<long long>(c.frames),
+                  calib.radar_time_offset_s + lag);
   } else {
     std::snprintf(buf, sizeof buf,
                   "radar time offset check: the Doppler fits the stamps (best shift %+.1f ms, residual RMS "

@@ -135,6 +135,7 @@ bool write_meta(const std::string& path, const DatasetMeta& m, std::string* erro
   s += "rates: {imu_hz: " + fmt("%.17g", c.imu_rate_hz) + ", lidar_hz: " + fmt("%.17g", c.lidar_rate_hz) +
        ", radar_hz: " + fmt("%.17g", c.radar_rate_hz) + ", gt_hz: " + fmt("%.17g", m.gt_rate_hz) + "}\n";
   s += "radar_frame_ms: " + fmt("%.17g", c.radar_frame_ms) + "\n";
+  if (c.radar_time_offset_s != 0.0) s += "radar_time_offset_s: " + fmt("%.17g", c.radar_time_offset_s) + "\n";
   s += "extrinsics:\n  T_I_L: " + transform_yaml(c.T_I_L) + "\n  T_I_R: " + transform_yaml(c.T_I_R) + "\n";
   s += "noise:\n";
   s += "  gyro_noise: " + fmt("%.17g", c.imu_noise.gyro_noise) + "      # rad/s/sqrt(Hz)\n";
@@ -206,6 +207,9 @@ bool read_meta(const std::string& path, DatasetMeta* m, std::string* error) {
     num(rates, "radar_hz", &c.radar_rate_hz, true);
     num(rates, "gt_hz", &out.gt_rate_hz, false);
     num(root, "radar_frame_ms", &c.radar_frame_ms, true);
+    num(root, "radar_time_offset_s", &c.radar_time_offset_s, false);
+    if (!(std::abs(c.radar_time_offset_s) < 10.0))
+      throw std::runtime_error("'radar_time_offset_s' must be finite and under 10 s in magnitude");
     const YAML::Node ex = root["extrinsics"];
     if (!ex) throw std::runtime_error("missing key 'extrinsics'");
     transform(ex, "T_I_L", &c.T_I_L);
@@ -532,6 +536,8 @@ bool DatasetReader::open(const std::string& dir, std::string* error) {
   if (!read_meta((fs::path(dir) / "meta.yaml").string(), &meta_, error)) return false;
   if (!read_imu_csv((fs::path(dir) / "imu.csv").string(), &imu_, error)) return false;
   if (!read_radar_csv((fs::path(dir) / "radar.csv").string(), &radar_, error)) return false;
+  // Stamps late by the calibration's offset: the frames' times on the IMU's clock.
+  for (RadarFrame& f : radar_) f.t -= meta_.calibration.radar_time_offset_s;
   const std::string gt = (fs::path(dir) / "groundtruth.tum").string();
   has_gt_ = fs::exists(gt);
   if (has_gt_ && !read_tum(gt, &gt_, error)) return false;

@@ -67,6 +67,11 @@ struct Calibration {
   double lidar_rate_hz = 10.0;  ///< [Hz]
   double radar_rate_hz = 10.0;  ///< [Hz]
   double radar_frame_ms = 18.5; ///< radar frame exposure [ms]
+  /// [s] the radar's stamps run late by this against the IMU; the dataset and bag readers
+  /// subtract it from every frame time (0: none). The estimator takes RadarFrame::t as given
+  /// (a program feeding it applies the offset itself); its radar time offset check measures
+  /// what is left (README "Input checks").
+  double radar_time_offset_s = 0.0;
   ImuNoise imu_noise;
   double doppler_sigma = 0.05;  ///< [m/s]
   double lidar_range_sigma = 0.02;  ///< [m]

@@ -160,6 +160,7 @@ void parse(const YAML::Node& root, BagConfig* c) {
   std::map<std::string, Handler> calib_h = {
       {"gravity", num_into(&k.gravity, "gravity")},
       {"radar_frame_ms", num_into(&k.radar_frame_ms, "radar_frame_ms")},
+      {"radar_time_offset_s", num_into(&k.radar_time_offset_s, "radar_time_offset_s")},
       {"rates", [&](const YAML::Node& n) { walk(n, "calibration.rates", rates_h); }},
       {"extrinsics", [&](const YAML::Node& n) { walk(n, "calibration.extrinsics", extr_h); }},
       {"noise", [&](const YAML::Node& n) { walk(n, "calibration.noise", noise_h); }}};
@@ -274,6 +275,8 @@ bool BagConfig::is_valid(std::string* why) const {
   if (!(k.gravity > 0 && k.imu_rate_hz > 0 && k.lidar_rate_hz > 0 && k.radar_rate_hz > 0))
     return bad("calibration: gravity and rates must be > 0");
   if (!(k.radar_frame_ms >= 0)) return bad("calibration.radar_frame_ms must be >= 0");
+  if (!(std::abs(k.radar_time_offset_s) < 10.0))
+    return bad("calibration.radar_time_offset_s must be finite and under 10 s in magnitude");
   const ImuNoise& n = k.imu_noise;
   if (!(n.gyro_noise > 0 && n.accel_noise > 0 && n.gyro_bias_rw > 0 && n.accel_bias_rw > 0 &&
         k.doppler_sigma > 0 && k.lidar_range_sigma > 0))

@@ -280,7 +280,8 @@ bool BagReader::read(const BagSink& sink, std::string* error,
   stats_ = BagStats();
   const BagConfig& c = config_;
   const Encoding enc = storage_->encoding();
-  const double half_frame_s = 0.5e-3 * c.calibration.radar_frame_ms;
+  // A frame's time: its stamp plus half the exposure, minus the radar's known lateness.
+  const double half_frame_s = 0.5e-3 * c.calibration.radar_frame_ms - c.calibration.radar_time_offset_s;
   const double scan_period_s =
       c.lidar.scan_period_s > 0 ? c.lidar.scan_period_s : 1.0 / c.calibration.lidar_rate_hz;
   const std::int64_t max_latency_ns = std::int64_t(c.radar.trigger_max_latency_s * 1e9);

@@ -8,6 +8,7 @@ DatasetMeta dataset_meta(const BagReader& reader) {
   DatasetMeta m;
   m.sequence = reader.sequence();
   m.calibration = reader.config().calibration;
+  m.calibration.radar_time_offset_s = 0.0;  // the frame times written already have it applied
   return m;
 }
 

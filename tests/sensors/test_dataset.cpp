@@ -109,6 +109,37 @@ TEST_CASE("dataset round trip: what is written is read back", "[dataset]") {
   fs::remove_all("ds_roundtrip");
 }
 
+TEST_CASE("meta.yaml's radar_time_offset_s is read back and taken off the radar frame times", "[dataset]") {
+  Calibration calib;
+  make_dataset("ds_radar_offset", &calib);
+  DatasetReader plain;
+  std::string err;
+  REQUIRE(plain.open("ds_radar_offset", &err));
+  CHECK(plain.meta().calibration.radar_time_offset_s == 0.0);
+  CHECK_FALSE(contains(slurp("ds_radar_offset/meta.yaml"), "radar_time_offset_s"));  // written only when set
+  // The same data with the radar's stamps declared 40 ms late.
+  DatasetMeta m = plain.meta();
+  m.calibration.radar_time_offset_s = 0.04;
+  REQUIRE(write_meta("ds_radar_offset/meta.yaml", m, &err));
+  DatasetReader late;
+  REQUIRE(late.open("ds_radar_offset", &err));
+  CHECK(late.meta().calibration.radar_time_offset_s == 0.04);
+  REQUIRE(late.radar().size() == plain.radar().size());
+  REQUIRE(!late.radar().empty());
+  for (std::size_t i = 0; i < late.radar().size(); ++i)
+    REQUIRE(late.radar()[i].t == Approx(plain.radar()[i].t - 0.04).margin(1e-12));
+  CHECK(late.imu().front().t == plain.imu().front().t);  // the other streams as stored
+  std::string text = slurp("ds_radar_offset/meta.yaml");
+  const std::size_t at = text.find("radar_time_offset_s:");
+  REQUIRE(at != std::string::npos);
+  text.replace(at, text.find('\n', at) - at, "radar_time_offset_s: .nan");
+  put("ds_radar_offset/meta.yaml", text);
+  DatasetReader bad;
+  CHECK_FALSE(bad.open("ds_radar_offset", &err));
+  CHECK(contains(err, "radar_time_offset_s"));
+  fs::remove_all("ds_radar_offset");
+}
+
 TEST_CASE("TUM round trip", "[dataset]") {
   std::vector<StampedPose> poses(3);
   for (int i = 0; i < 3; ++i) {

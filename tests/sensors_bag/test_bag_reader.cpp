@@ -135,6 +135,17 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       }
       CHECK(r.stats().skipped.empty());
       CHECK(r.stats().radar_detections == 15);
+      // Stamps declared 30 ms late: every frame 30 ms earlier, the IMU as stamped.
+      BagConfig late = c;
+      late.calibration.radar_time_offset_s = 0.03;
+      BagReader r_late;
+      std::vector<ImuSample> imu_late;
+      std::vector<RadarFrame> radar_late;
+      REQUIRE_OK(r_late.open(path, late, &err));
+      REQUIRE_OK(r_late.read_all(&imu_late, &radar_late, nullptr, &err));
+      REQUIRE(radar_late.size() == radar.size());
+      for (std::size_t k = 0; k < radar.size(); ++k) CHECK(radar_late[k].t == Approx(radar[k].t - 0.03).margin(1e-9));
+      CHECK(imu_late.front().t == imu.front().t);
       // The wrong layout's field names are a clear error, not zeros.
       BagConfig wrong = c;
       wrong.radar.layout = layout == "rio" ? RadarLayout::kColoRadar : RadarLayout::kRio;
