@@ -86,7 +86,7 @@ void parse(const YAML::Node& root, BagConfig* c) {
     if (!parse_lidar_time_layout(text(l["time_layout"], "time_layout"), &c->lidar.time_layout))
       throw ConfigError(l["time_layout"], "unknown lidar time_layout '" +
                                               l["time_layout"].as<std::string>() +
-                                              "' (ouster, absolute_s, absolute_ns, none)");
+                                              "' (ouster, relative_s, absolute_s, absolute_ns, none)");
     lidar_time_field = default_lidar_time_field(c->lidar.time_layout);
   }
   c->radar.fields = radar_fields;
@@ -202,6 +202,7 @@ RadarFields default_radar_fields(RadarLayout layout) {
 std::string default_lidar_time_field(LidarTimeLayout layout) {
   switch (layout) {
     case LidarTimeLayout::kOuster: return "t";
+    case LidarTimeLayout::kRelativeS: return "time";
     case LidarTimeLayout::kAbsoluteS:
     case LidarTimeLayout::kAbsoluteNs: return "timestamp";
     case LidarTimeLayout::kNone: return "";
@@ -219,6 +220,7 @@ bool parse_radar_layout(const std::string& s, RadarLayout* out) {
 
 bool parse_lidar_time_layout(const std::string& s, LidarTimeLayout* out) {
   if (s == "ouster") *out = LidarTimeLayout::kOuster;
+  else if (s == "relative_s") *out = LidarTimeLayout::kRelativeS;
   else if (s == "absolute_s") *out = LidarTimeLayout::kAbsoluteS;
   else if (s == "absolute_ns") *out = LidarTimeLayout::kAbsoluteNs;
   else if (s == "none") *out = LidarTimeLayout::kNone;
@@ -238,6 +240,7 @@ const char* to_string(RadarLayout layout) {
 const char* to_string(LidarTimeLayout layout) {
   switch (layout) {
     case LidarTimeLayout::kOuster: return "ouster";
+    case LidarTimeLayout::kRelativeS: return "relative_s";
     case LidarTimeLayout::kAbsoluteS: return "absolute_s";
     case LidarTimeLayout::kAbsoluteNs: return "absolute_ns";
     case LidarTimeLayout::kNone: return "none";

@@ -13,7 +13,7 @@
 //     radar: {layout: ti_mmwave, time_source: auto, trigger_match: bag_order,
 //             trigger_min_latency_s: 0, trigger_max_latency_s: 0.5, doppler_sign: 1,
 //             fields: {x: x, y: y, z: z, doppler: velocity, power: intensity}}
-//     lidar: {time_layout: ouster, scan_period_s: 0, min_range_m: 0.05,
+//     lidar: {time_layout: ouster, scan_period_s: 0, min_range_m: 0.05,   # or relative_s, absolute_s, absolute_ns, none
 //             fields: {x: x, y: y, z: z, intensity: intensity, time: t}}
 //     calibration: {gravity, rates: {imu_hz, lidar_hz, radar_hz}, radar_frame_ms, radar_time_offset_s,
 //                   extrinsics: {T_I_L: {q_xyzw, t}, T_I_R: {q_xyzw, t}},
@@ -52,6 +52,7 @@ enum class TriggerMatch {
 /// Per-point time layouts of LiDAR drivers.
 enum class LidarTimeLayout {
   kOuster,       ///< `t`: offset from the header stamp [ns] (any integer/float datatype)
+  kRelativeS,    ///< `time`: offset from the header stamp [s], either sign (velodyne_pointcloud)
   kAbsoluteS,    ///< `timestamp`: absolute [s] (Hesai)
   kAbsoluteNs,   ///< `timestamp`: absolute [ns] (Livox livox_ros_driver2)
   kNone,         ///< no per-point time: every point at the header stamp

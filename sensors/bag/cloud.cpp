@@ -173,6 +173,7 @@ bool lidar_scan(const PointCloud2Msg& c, const LidarReadOptions& opt, double sca
         }
         q.t = stamp + 1e-9 * tv;
         break;
+      case LidarTimeLayout::kRelativeS: q.t = stamp + tv; break;  // before the stamp too
       case LidarTimeLayout::kAbsoluteS: q.t = tv; break;
       case LidarTimeLayout::kAbsoluteNs: q.t = 1e-9 * tv; break;
       case LidarTimeLayout::kNone: q.t = stamp; break;
@@ -183,9 +184,16 @@ bool lidar_scan(const PointCloud2Msg& c, const LidarReadOptions& opt, double sca
   });
   std::stable_sort(out->points.begin(), out->points.end(),
                    [](const LidarPoint& a, const LidarPoint& b) { return a.t < b.t; });
-  const bool absolute = opt.time_layout == LidarTimeLayout::kAbsoluteS ||
-                        opt.time_layout == LidarTimeLayout::kAbsoluteNs;
-  out->t_start = absolute && !out->points.empty() ? out->points.front().t : stamp;
+  // t_start: the stamp for offset layouts (their points follow it), the earliest point for
+  // absolute ones, the earlier of the two for relative seconds (points may precede it).
+  out->t_start = stamp;
+  if (!out->points.empty()) {
+    const double first = out->points.front().t;
+    if (opt.time_layout == LidarTimeLayout::kAbsoluteS || opt.time_layout == LidarTimeLayout::kAbsoluteNs)
+      out->t_start = first;
+    else if (opt.time_layout == LidarTimeLayout::kRelativeS)
+      out->t_start = std::min(stamp, first);
+  }
   out->t_end = out->t_start + scan_period_s;
   if (!out->points.empty()) out->t_end = std::max(out->t_end, out->points.back().t + 1e-6);
   return true;

@@ -46,7 +46,8 @@ bool radar_detections(const PointCloud2Msg& cloud, const RadarReadOptions& opt,
                       std::vector<RadarDetection>* out, PointDrops* drops, std::string* error);
 
 /// LiDAR cloud -> scan with absolute per-point times, sorted by time (stable). t_start is
-/// the header stamp for offset/none layouts and the earliest point time for absolute ones;
+/// the header stamp for offset/none layouts, the earliest point time for absolute ones and
+/// the earlier of the two for relative_s (velodyne: offsets of either sign);
 /// t_end = max(t_start + scan_period_s, last point time + 1 us), so every point lies in
 /// [t_start, t_end). Points with a negative time offset are dropped (bad_time).
 bool lidar_scan(const PointCloud2Msg& cloud, const LidarReadOptions& opt, double scan_period_s,

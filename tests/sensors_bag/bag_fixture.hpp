@@ -77,6 +77,10 @@ inline PointCloud2Msg lidar_cloud(const std::string& layout, const HeaderMsg& h,
     return make_cloud(h, {{"x", 0, kFloat32, 1}, {"y", 4, kFloat32, 1}, {"z", 8, kFloat32, 1},
                           {"intensity", 16, kFloat32, 1}, {"t", 20, kUint32, 1}},
                       48, cols);
+  if (layout == "velodyne")  // velodyne_pointcloud: time float32 [s] from the stamp, ring uint16
+    return make_cloud(h, {{"x", 0, kFloat32, 1}, {"y", 4, kFloat32, 1}, {"z", 8, kFloat32, 1},
+                          {"intensity", 12, kFloat32, 1}, {"time", 18, kFloat32, 1}},
+                      22, cols);
   // hesai / livox: timestamp float64 (absolute s / absolute ns)
   return make_cloud(h, {{"x", 0, kFloat32, 1}, {"y", 4, kFloat32, 1}, {"z", 8, kFloat32, 1},
                         {"intensity", 12, kFloat32, 1}, {"timestamp", 16, kFloat64, 1}},

@@ -15,6 +15,10 @@ using namespace trail::sensors::bag;
 using namespace trail::sensors::bag::testing;
 namespace fs = std::filesystem;
 
+// Times here are absolute (~1.6e9 s): every Approx on them sets epsilon(0), as Catch's
+// default relative tolerance (1.2e-5) would accept errors of hours. A double resolves
+// 2.4e-7 s at that magnitude, so margins are 1e-6 s.
+
 // REQUIRE for a call that reports through the local `err`, showing the message on failure.
 #define REQUIRE_OK(expr) \
   do {                   \
@@ -118,13 +122,13 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
       check_time_order(order);
       CHECK(imu.size() == 200);
-      CHECK(imu.front().t == Approx(kT0).margin(1e-6));
+      CHECK(imu.front().t == Approx(kT0).margin(1e-6).epsilon(0));
       CHECK(imu.front().gyro.z() == 0.03);
       REQUIRE(radar.size() == 5);
       for (int k = 0; k < 5; ++k) {
         CHECK(radar[std::size_t(k)].id == k);
         // header stamp + radar_frame_ms / 2
-        CHECK(radar[std::size_t(k)].t == Approx(kT0 + 0.05 + 0.1 * k + 0.00925).margin(1e-6));
+        CHECK(radar[std::size_t(k)].t == Approx(kT0 + 0.05 + 0.1 * k + 0.00925).margin(1e-6).epsilon(0));
         REQUIRE(radar[std::size_t(k)].detections.size() == kDets.size());
         for (std::size_t j = 0; j < kDets.size(); ++j) {
           const RadarDetection& d = radar[std::size_t(k)].detections[j];
@@ -144,7 +148,7 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       REQUIRE_OK(r_late.open(path, late, &err));
       REQUIRE_OK(r_late.read_all(&imu_late, &radar_late, nullptr, &err));
       REQUIRE(radar_late.size() == radar.size());
-      for (std::size_t k = 0; k < radar.size(); ++k) CHECK(radar_late[k].t == Approx(radar[k].t - 0.03).margin(1e-9));
+      for (std::size_t k = 0; k < radar.size(); ++k) CHECK(radar_late[k].t == Approx(radar[k].t - 0.03).margin(1e-9).epsilon(0));
       CHECK(imu_late.front().t == imu.front().t);
       // The wrong layout's field names are a clear error, not zeros.
       BagConfig wrong = c;
@@ -185,9 +189,10 @@ TEST_CASE("doppler_sign flips the stored Doppler", "[bag][radar]") {
   CHECK(contains(err, "doppler_sign"));
 }
 
-TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox nanoseconds", "[bag][lidar]") {
+TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Velodyne seconds either side, Hesai seconds, Livox nanoseconds",
+          "[bag][lidar]") {
   for (Encoding enc : {Encoding::kRos1, Encoding::kCdr}) {
-    for (const std::string layout : {"ouster", "absolute_s", "absolute_ns"}) {
+    for (const std::string layout : {"ouster", "relative_s", "absolute_s", "absolute_ns"}) {
       INFO(layout << (enc == Encoding::kRos1 ? " ros1" : " ros2"));
       const std::string path = bag_path("bag_lidar_" + layout, enc);
       const double stamp = kT0 + 0.2;
@@ -197,7 +202,9 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox na
       std::vector<LidarPt> pts;
       for (int i = 0; i < 6; ++i) {
         const double toff = offs[i] + (i >= 3 ? 0.001 : 0.0);
+        // Velodyne (ROS 1) stamps the scan at its end: offsets up to 0.1 s before it.
         const double tv = layout == "ouster" ? toff * 1e9
+                          : layout == "relative_s" ? toff - 0.1
                           : layout == "absolute_s" ? stamp + 0.5 + toff
                                                    : (stamp + 0.5 + toff) * 1e9;
         pts.push_back({1.0 + i, -2.0, 0.5 * i, 10.0 * i, tv});
@@ -207,7 +214,8 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox na
       {
         FixtureBag b(path, enc);
         write_imu(&b, kT0, kT0 + 1.0);
-        b.cloud("/lidar", lidar_cloud(layout == "ouster" ? "ouster" : "hesai", header_at(stamp), pts),
+        b.cloud("/lidar", lidar_cloud(layout == "ouster" ? "ouster" : layout == "relative_s" ? "velodyne" : "hesai",
+                                      header_at(stamp), pts),
                 stamp + 0.11);
         b.close();
       }
@@ -222,16 +230,16 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Hesai seconds, Livox na
       const LidarScan& s = scans[0];
       CHECK(s.id == 0);
       REQUIRE(s.points.size() == 6);
-      const double base = layout == "ouster" ? stamp : stamp + 0.5;
+      const double base = layout == "ouster" ? stamp : layout == "relative_s" ? stamp - 0.1 : stamp + 0.5;
       const double want_t[6] = {0.0, 0.001, 0.03, 0.031, 0.06, 0.061};
       const float want_x[6] = {1, 4, 2, 5, 3, 6};  // ring 0 column 0, ring 1 column 0, ...
       for (int i = 0; i < 6; ++i) {
-        CHECK(s.points[std::size_t(i)].t == Approx(base + want_t[i]).margin(layout == "absolute_ns" ? 1e-6 : 1e-7));
+        CHECK(s.points[std::size_t(i)].t == Approx(base + want_t[i]).margin(1e-6).epsilon(0));
         CHECK(s.points[std::size_t(i)].p_L.x() == want_x[i]);
         CHECK(s.points[std::size_t(i)].intensity == 10.0f * (want_x[i] - 1));
       }
-      CHECK(s.t_start == Approx(base).margin(1e-6));
-      CHECK(s.t_end == Approx(base + 0.1).margin(1e-6));  // 1 / lidar_rate_hz (10 Hz)
+      CHECK(s.t_start == Approx(base).margin(1e-6).epsilon(0));
+      CHECK(s.t_end == Approx(base + 0.1).margin(1e-6).epsilon(0));  // 1 / lidar_rate_hz (10 Hz)
       CHECK(r.stats().lidar_drops.too_close == 1);
       CHECK(r.stats().lidar_drops.non_finite == 1);
     }
@@ -273,13 +281,13 @@ TEST_CASE("Livox CustomMsg scans: absolute times from timebase + offset_time, in
     const double want_t[4] = {0.0, 1e-6, 0.05, 0.099};
     const float want_x[4] = {3.0f, 5.0f, 2.0f, 4.0f};  // offsets 0, 1000, 5e7, 9.9e7 ns
     for (int i = 0; i < 4; ++i) {
-      CHECK(s.points[std::size_t(i)].t == Approx(stamp + want_t[i]).margin(1e-6));
+      CHECK(s.points[std::size_t(i)].t == Approx(stamp + want_t[i]).margin(1e-6).epsilon(0));
       CHECK(s.points[std::size_t(i)].p_L.x() == want_x[i]);
       CHECK(s.points[std::size_t(i)].intensity == 10.0f * (want_x[i] - 2.0f));
     }
     CHECK(s.points[1].t > s.points[0].t);  // 1 us apart: whole seconds kept apart from the rest
     CHECK(s.t_start == s.points[0].t);
-    CHECK(s.t_end == Approx(stamp + 0.1).margin(1e-6));
+    CHECK(s.t_end == Approx(stamp + 0.1).margin(1e-6).epsilon(0));
     CHECK(r.stats().lidar_drops.non_finite == 1);
     CHECK(r.stats().lidar_drops.too_close == 1);
   }
@@ -354,7 +362,7 @@ TEST_CASE("zero radar stamps take the trigger's stamp, matched in bag order", "[
     for (std::size_t i = 0; i < want.size(); ++i) {
       INFO("frame " << i);
       CHECK(radar[i].detections[0].p_R.x() == 1.0 + want[i]);
-      CHECK(radar[i].t == Approx(kT0 + 0.1 * want[i] + 0.0123 + 0.00925).margin(1e-6));
+      CHECK(radar[i].t == Approx(kT0 + 0.1 * want[i] + 0.0123 + 0.00925).margin(1e-6).epsilon(0));
       CHECK(radar[i].id == std::int64_t(i));
     }
     const BagStats& st = r.stats();
@@ -401,7 +409,7 @@ TEST_CASE("trigger_match seq pairs ROS 1 headers by seq", "[bag][trigger]") {
   REQUIRE(radar.size() == 8);
   for (const RadarFrame& f : radar) {
     const double k = f.detections[0].p_R.x() - 1.0;
-    CHECK(f.t == Approx(kT0 + 0.1 * k + 0.0123 + 0.00925).margin(1e-6));
+    CHECK(f.t == Approx(kT0 + 0.1 * k + 0.0123 + 0.00925).margin(1e-6).epsilon(0));
   }
   CHECK(r.stats().triggers_unmatched == 1);
   CHECK(r.stats().skipped_total() == 1);
@@ -434,7 +442,7 @@ TEST_CASE("bad IMU samples are skipped by reason; the rest is delivered", "[bag]
     std::vector<ImuSample> imu;
     REQUIRE_OK(r.read_all(&imu, nullptr, nullptr, &err));
     REQUIRE(imu.size() == 3);
-    CHECK(imu[2].t == Approx(kT0 + 0.02).margin(1e-6));
+    CHECK(imu[2].t == Approx(kT0 + 0.02).margin(1e-6).epsilon(0));
     const auto& sk = r.stats().skipped;
     CHECK(sk.at("imu: non-finite value") == 2);
     CHECK(sk.at("imu: time not increasing") == 2);
@@ -618,9 +626,9 @@ TEST_CASE("bag -> dataset directory reads back through DatasetReader", "[bag][co
   LidarScan s;
   REQUIRE_OK(ds.read_scan(8, &s, &err));
   CHECK(s.points.size() == 50);
-  CHECK(s.t_start == Approx(kT0 + 0.8).margin(1e-6));  // the header stamp
-  CHECK(s.t_end == Approx(kT0 + 0.9).margin(1e-6));
-  CHECK(s.points.back().t == Approx(kT0 + 0.8 + 49 * 2e-3).margin(1e-6));
+  CHECK(s.t_start == Approx(kT0 + 0.8).margin(1e-6).epsilon(0));  // the header stamp
+  CHECK(s.t_end == Approx(kT0 + 0.9).margin(1e-6).epsilon(0));
+  CHECK(s.points.back().t == Approx(kT0 + 0.8 + 49 * 2e-3).margin(1e-6).epsilon(0));
 }
 
 TEST_CASE("bag config YAML: layouts set field names, explicit names win, typos are errors", "[bag][config]") {

@@ -155,13 +155,13 @@ TEST_CASE("an MCAP file assembled from the specification's records is read", "[b
   std::vector<RadarFrame> radar;
   if (!r.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
   REQUIRE(radar.size() == 1);
-  CHECK(radar[0].t == Approx(kT0 + 0.008 + 0.00925).margin(1e-6));
+  CHECK(radar[0].t == Approx(kT0 + 0.008 + 0.00925).margin(1e-6).epsilon(0));
   REQUIRE(radar[0].detections.size() == 1);
   CHECK(radar[0].detections[0].doppler == -0.75);
   REQUIRE(imu.size() == 4);
   const double want_t[4] = {0.0, 0.005, 0.010, 0.015};
   for (std::size_t i = 0; i < 4; ++i) {
-    CHECK(imu[i].t == Approx(kT0 + want_t[i]).margin(1e-6));
+    CHECK(imu[i].t == Approx(kT0 + want_t[i]).margin(1e-6).epsilon(0));
     CHECK(imu[i].gyro.x() == Approx(0.01 * double(i)));
   }
 }
@@ -235,7 +235,7 @@ TEST_CASE("a ROS 2 bag directory of MCAP files is read in the listed order", "[b
   if (!r.read_all(&imu, &radar, nullptr, &err)) FAIL(err);
   REQUIRE(imu.size() == 100);
   CHECK(radar.size() == 2);
-  CHECK(imu.back().t == Approx(kT0 + 0.25 + 0.245).margin(1e-6));
+  CHECK(imu.back().t == Approx(kT0 + 0.25 + 0.245).margin(1e-6).epsilon(0));
   // A listed file that is not there, or a .db3 in an MCAP bag, is named.
   std::ofstream(dir + "/metadata.yaml")
       << "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [part_0.mcap, gone.mcap]\n";

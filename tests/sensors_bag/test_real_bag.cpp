@@ -51,7 +51,7 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag reads completely and plausi
   const std::int64_t imu_msgs = st.messages_per_topic.at(c.imu_topic);
   CHECK(imu_msgs > 8000);
   CHECK(std::int64_t(imu.size()) == imu_msgs);
-  CHECK(st.imu_rate_hz() == Approx(204.8).margin(2.0));
+  CHECK(st.imu_rate_hz() == Approx(204.8).margin(2.0).epsilon(0));
   double max_gap = 0;
   for (std::size_t i = 1; i < imu.size(); ++i) {
     REQUIRE(imu[i].t > imu[i - 1].t);
@@ -60,7 +60,7 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag reads completely and plausi
   CHECK(max_gap < 2.0 / 204.8);
   Eigen::Vector3d acc0 = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < 100; ++i) acc0 += imu[i].acc / 100.0;
-  CHECK(acc0.norm() == Approx(9.81).margin(0.3));
+  CHECK(acc0.norm() == Approx(9.81).margin(0.3).epsilon(0));
 
   // Radar: every cloud became a frame timed by a trigger, or is a counted skip; triggers
   // left over are counted.
@@ -75,7 +75,7 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag reads completely and plausi
   CHECK(st.radar_frames >= radar_msgs - 2);
   // First trigger (seq 109) stamp 1631895353.920825 s, plus radar_frame_ms / 2.
   REQUIRE(!radar.empty());
-  CHECK(radar.front().t == Approx(1631895353.920825 + 0.00925).margin(1e-6));
+  CHECK(radar.front().t == Approx(1631895353.920825 + 0.00925).margin(1e-6).epsilon(0));
   for (std::size_t i = 1; i < radar.size(); ++i) {
     REQUIRE(radar[i].t > radar[i - 1].t);
     const double dt = radar[i].t - radar[i - 1].t;
