@@ -107,6 +107,11 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag in rio mode", "[odometry][r
   CHECK(used >= frames_delivered - 20);  // start-up and the tail are a second at most
   CHECK(json_int(js, "scans_failed") == 0);
   CHECK(json_int(js, "imu_rejected") == 0);
+  // The preset's rig is right: the radar's timing and rotation checks find nothing to warn of
+  // (measured: best shift -1.0 ms).
+  CHECK(js.find("radar time offset check: the Doppler fits the stamps") != std::string::npos);
+  CHECK(js.find("radar stamps look") == std::string::npos);
+  CHECK(js.find("ego-velocity points") == std::string::npos);
 
   // One trajectory pose per window with a pose; the diagnostics have one row more per
   // start-up window without one (none here), plus the header.
