@@ -1,6 +1,8 @@
 #include "sensors/bag/bag_reader.hpp"
 
+#include <unistd.h>
 #include <yaml-cpp/yaml.h>
+#include <zstd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -43,6 +45,43 @@ std::string first_bytes(const std::string& path, std::size_t n) {
 
 const char kMcapMagic[] = "\x89MCAP";
 
+// Decompresses a whole-file zstd stream (rosbag2 compression_mode: file) into `out`.
+bool unzstd_file(const std::string& in_path, const std::string& out_path, std::string* error) {
+  std::ifstream in(in_path, std::ios::binary);
+  std::ofstream out(out_path, std::ios::binary | std::ios::trunc);
+  if (!in || !out) {
+    *error = (in ? out_path + ": cannot create" : in_path + ": cannot open");
+    return false;
+  }
+  ZSTD_DStream* ds = ZSTD_createDStream();
+  std::vector<char> ibuf(ZSTD_DStreamInSize()), obuf(ZSTD_DStreamOutSize());
+  std::size_t last = 0;
+  bool ok = ds != nullptr;
+  while (ok && in) {
+    in.read(ibuf.data(), std::streamsize(ibuf.size()));
+    ZSTD_inBuffer input{ibuf.data(), std::size_t(in.gcount()), 0};
+    while (ok && input.pos < input.size) {
+      ZSTD_outBuffer output{obuf.data(), obuf.size(), 0};
+      last = ZSTD_decompressStream(ds, &output, &input);
+      if (ZSTD_isError(last)) {
+        *error = in_path + ": zstd: " + ZSTD_getErrorName(last);
+        ok = false;
+      }
+      out.write(obuf.data(), std::streamsize(output.pos));
+    }
+  }
+  ZSTD_freeDStream(ds);
+  if (ok && last != 0) {
+    *error = in_path + ": zstd stream ends inside a frame (truncated)";
+    ok = false;
+  }
+  if (ok && !out) {
+    *error = out_path + ": write failed (disk full?)";
+    ok = false;
+  }
+  return ok;
+}
+
 }  // namespace
 
 // --------------------------------------------------------------------------- formats
@@ -84,13 +123,14 @@ BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* f
         *detail = "metadata.yaml lists " + f + ", which does not exist";
         return BagFormat::kUnknown;
       }
-      if (ends_with(f, ".zstd") || ends_with(f, ".lz4")) {
-        *detail = "metadata.yaml lists " + f + ", compressed as a whole file (rosbag2 compression_mode: file): "
-                  "decompress it first (zstd -d / lz4 -d, then list the plain file), or record with MCAP's own "
-                  "chunk compression";
+      // rosbag2's compression_mode file: each file zstd-compressed whole (BagReader::open
+      // decompresses it to a temporary file).
+      if (ends_with(f, ".lz4")) {
+        *detail = "metadata.yaml lists " + f + ", lz4-compressed as a whole file: decompress it first (lz4 -d)";
         return BagFormat::kUnknown;
       }
-      if (!ends_with(f, ext)) {
+      const std::string plain = ends_with(f, ".zstd") ? f.substr(0, f.size() - 5) : f;
+      if (!ends_with(plain, ext)) {
         *detail = "metadata.yaml lists " + f + " in a bag of " + (mcap ? "MCAP" : "sqlite3") + " storage";
         return BagFormat::kUnknown;
       }
@@ -101,6 +141,8 @@ BagFormat detect_bag_format(const std::string& path, std::vector<std::string>* f
       return BagFormat::kUnknown;
     }
     *detail = "ROS 2 bag directory, " + std::to_string(files->size()) + " " + ext + " file(s)";
+    for (const auto& f : *files)
+      if (ends_with(f, ".zstd")) *detail += ", zstd-compressed whole";
     return mcap ? BagFormat::kMcap : BagFormat::kRos2Sqlite;
   }
   if (!fs::is_regular_file(path, ec)) {
@@ -136,7 +178,8 @@ bool looks_like_bag(const std::string& path) {
   if (detect_bag_format(path, &files, &detail) != BagFormat::kUnknown) return true;
   std::error_code ec;
   if (fs::is_directory(path, ec)) return fs::exists(fs::path(path) / "metadata.yaml");
-  return ends_with(path, ".bag") || ends_with(path, ".db3") || ends_with(path, ".mcap");
+  return ends_with(path, ".bag") || ends_with(path, ".db3") || ends_with(path, ".mcap") ||
+         ends_with(path, ".mcap.zstd") || ends_with(path, ".db3.zstd");
 }
 
 // --------------------------------------------------------------------------- stats
@@ -190,7 +233,18 @@ std::vector<std::string> BagStats::summary() const {
 // --------------------------------------------------------------------------- reader
 
 BagReader::BagReader() = default;
-BagReader::~BagReader() = default;
+BagReader::~BagReader() {
+  storage_.reset();
+  remove_temp_dir();
+}
+
+void BagReader::remove_temp_dir() {
+  storage_.reset();  // it may hold the files open
+  if (temp_dir_.empty()) return;
+  std::error_code ec;
+  fs::remove_all(temp_dir_, ec);
+  temp_dir_.clear();
+}
 
 const std::vector<TopicInfo>& BagReader::topics() const {
   static const std::vector<TopicInfo> none;
@@ -205,9 +259,30 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
   if (!config.is_valid(&why)) return fail(error, "bag config: " + why);
   std::error_code ec;
   if (!fs::exists(path, ec)) return fail(error, path + ": no such file or directory");
+  // Files compressed whole (rosbag2 compression_mode: file; a .zstd file given directly or
+  // listed by metadata.yaml) are read from decompressed temporary copies, removed with the
+  // reader.
+  remove_temp_dir();
+  auto unpack = [&](std::string* f) {
+    if (temp_dir_.empty()) {
+      static int counter = 0;
+      temp_dir_ = (fs::temp_directory_path() /
+                   ("trail_bag_" + std::to_string(::getpid()) + "_" + std::to_string(counter++)))
+                      .string();
+      fs::create_directories(temp_dir_, ec);
+    }
+    const std::string plain = (fs::path(temp_dir_) / fs::path(*f).filename().replace_extension()).string();
+    if (!unzstd_file(*f, plain, error)) return false;
+    *f = plain;
+    return true;
+  };
+  std::string source = path;
+  if (fs::is_regular_file(path, ec) && ends_with(path, ".zstd") && !unpack(&source)) return false;
   std::vector<std::string> files;
   std::string detail;
-  format_ = detect_bag_format(path, &files, &detail);
+  format_ = detect_bag_format(source, &files, &detail);
+  for (std::string& f : files)
+    if (ends_with(f, ".zstd") && !unpack(&f)) return false;
   switch (format_) {
     case BagFormat::kMcap:
       storage_ = open_mcap_storage(files, error);
@@ -215,7 +290,7 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
     case BagFormat::kUnknown:
       return fail(error, path + ": " + detail);
     case BagFormat::kRos1:
-      storage_ = open_ros1_storage(path, error);
+      storage_ = open_ros1_storage(source, error);
       break;
     case BagFormat::kRos2Sqlite:
       storage_ = open_ros2_storage(files, error);
@@ -254,7 +329,7 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
                                   : std::string()));
     message_count_ += found->count;
   }
-  sequence_ = config.sequence.empty() ? fs::path(path).filename().replace_extension().string()
+  sequence_ = config.sequence.empty() ? fs::path(source).filename().replace_extension().string()
                                       : config.sequence;
   if (sequence_.empty()) sequence_ = fs::path(path).parent_path().filename().string();
   return true;

@@ -7,7 +7,8 @@
 //   for (auto& line : r.stats().summary()) ...          // what was read, skipped and why
 //
 // Formats: ROS 1 (file starting "#ROSBAG V2.0"), ROS 2 sqlite3 (a .db3 file, or a bag
-// directory whose metadata.yaml lists .db3 files), MCAP (a .mcap file or such a directory;
+// directory whose metadata.yaml lists .db3 files; rosbag2's whole-file zstd compression,
+// .db3.zstd / .mcap.zstd, is decompressed to a temporary copy first), MCAP (a .mcap file or such a directory;
 // zstd, lz4 or uncompressed chunks; CDR or ROS 1 message encoding). The LiDAR topic may be
 // a sensor_msgs/PointCloud2 or a Livox CustomMsg (livox_ros_driver / livox_ros_driver2).
 //
@@ -110,6 +111,8 @@ class BagReader {
   BagConfig config_;
   BagFormat format_ = BagFormat::kUnknown;
   bool lidar_livox_ = false;  ///< the LiDAR topic carries Livox CustomMsg, not PointCloud2
+  std::string temp_dir_;  ///< decompressed copies of whole-file-compressed bag files ("" = none)
+  void remove_temp_dir();
   std::unique_ptr<Storage> storage_;
   std::int64_t message_count_ = 0;
   BagStats stats_;

@@ -3,8 +3,11 @@
 // The writer's round trips through BagReader are in test_bag_reader.cpp (all_bag_kinds()).
 #include <catch2/catch.hpp>
 
+#include <zstd.h>
+
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "sensors/bag/bag_reader.hpp"
 #include "sensors/bag/storage.hpp"
@@ -241,13 +244,42 @@ TEST_CASE("a ROS 2 bag directory of MCAP files is read in the listed order", "[b
       << "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [part_0.mcap, gone.mcap]\n";
   CHECK_FALSE(r.open(dir, imu_config(), &err));
   CHECK(contains(err, "gone.mcap, which does not exist"));
-  // rosbag2's whole-file compression: named, with what to do.
-  fs::copy_file(dir + "/part_0.mcap", dir + "/part_0.mcap.zstd");
+  // rosbag2's whole-file compression (compression_mode: file): decompressed to a temporary
+  // copy, read the same, the copy gone with the reader.
+  for (int part = 0; part < 2; ++part) {
+    const std::string plain = dir + "/part_" + std::to_string(part) + ".mcap";
+    std::ifstream in(plain, std::ios::binary);
+    const std::vector<char> raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::vector<char> packed(ZSTD_compressBound(raw.size()));
+    packed.resize(ZSTD_compress(packed.data(), packed.size(), raw.data(), raw.size(), 3));
+    std::ofstream(plain + ".zstd", std::ios::binary).write(packed.data(), std::streamsize(packed.size()));
+    fs::remove(plain);
+  }
   std::ofstream(dir + "/metadata.yaml")
       << "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  compression_format: zstd\n"
-         "  compression_mode: FILE\n  relative_file_paths: [part_0.mcap.zstd]\n";
+         "  compression_mode: FILE\n  relative_file_paths: [part_0.mcap.zstd, part_1.mcap.zstd]\n";
+  std::string temp;
+  {
+    BagReader z;
+    if (!z.open(dir, imu_config(), &err)) FAIL(err);
+    std::vector<ImuSample> imu_z;
+    if (!z.read_all(&imu_z, nullptr, nullptr, &err)) FAIL(err);
+    REQUIRE(imu_z.size() == imu.size());
+    for (std::size_t i = 0; i < imu.size(); ++i) REQUIRE(imu_z[i].t == imu[i].t);
+    // One compressed file given directly reads too.
+    BagReader one;
+    if (!one.open(dir + "/part_1.mcap.zstd", imu_config(), &err)) FAIL(err);
+    CHECK(one.sequence() == "part_1");
+    CHECK(one.message_count() == 51);
+    for (const auto& e : fs::directory_iterator(fs::temp_directory_path()))
+      if (e.path().filename().string().rfind("trail_bag_" + std::to_string(::getpid()) + "_", 0) == 0) temp = e.path();
+    CHECK(!temp.empty());
+  }
+  CHECK_FALSE(fs::exists(temp));
+  // A cut compressed file is an error naming it.
+  fs::resize_file(dir + "/part_0.mcap.zstd", fs::file_size(dir + "/part_0.mcap.zstd") / 2);
   CHECK_FALSE(r.open(dir, imu_config(), &err));
-  CHECK(contains(err, "compressed as a whole file"));
+  CHECK(contains(err, "part_0.mcap.zstd"));
 }
 
 TEST_CASE("corrupt and cut-short MCAP files are errors naming the file and the place", "[bag][mcap][errors]") {
