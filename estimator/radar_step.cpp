@@ -133,9 +133,9 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
 // Doppler is compared with the spline's radar velocity at t - lag for every lag on a 5 ms
 // grid over +-kTimeLagRange (a residual capped at delta_v, so outliers count once). Over
 // kTimeCheckFrames frames the lag of least residual is the radar's offset; the solved spline
-// carries some of the radar's own timing (measured: 50 ms shows as 45-50 ms on the six
-// scenes, 10 ms as 5), so this is a check, not a calibration. Cost: one spline evaluation
-// per lag and frame, for the first ~30 s of radar.
+// carries some of the radar's own timing (measured, full mode: 50 ms shows as 45-50 ms on
+// the six scenes, 10 ms as 6 on the tunnel), so this is a check, not a calibration. Cost: one
+// spline evaluation per lag and frame, for the first ~30 s of radar.
 void Estimator::Impl::check_time_offset(const std::vector<DopplerObs>& dop, double t_b) {
   TimeOffsetCheck& c = time_check;
   if (c.done) return;
