@@ -643,7 +643,8 @@ class McapWriter final : public BagWriter {
         put_str(&s, type);
         // ROS 1 schemas carry the known types' definitions; ROS 2 ones only the type name
         // (enough for rosbag2 and this reader; a decoder needing the .msg text cannot use it).
-        const std::string def = enc_ == Encoding::kRos1 ? ros1_definition(type) : std::string();
+        const Ros1TypeInfo* known = enc_ == Encoding::kRos1 ? find_ros1_type(type) : nullptr;
+        const std::string def = known ? known->definition : "";
         put_str(&s, def.empty() ? std::string() : "ros1msg");
         put_u32(&s, std::uint32_t(def.size()));
         s.insert(s.end(), def.begin(), def.end());
@@ -727,11 +728,6 @@ class McapWriter final : public BagWriter {
   }
 
  private:
-  static std::string ros1_definition(const std::string& type) {
-    for (const Ros1TypeInfo& t : {ros1_header_type(), ros1_imu_type(), ros1_point_cloud2_type()})
-      if (type == t.datatype) return t.definition;
-    return {};
-  }
   bool emit(const std::vector<std::uint8_t>& b, std::string* error) {
     out_.write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
     pos_ += b.size();

@@ -424,6 +424,13 @@ std::vector<std::uint8_t> encode(const LivoxCustomMsg& m, Encoding enc) {
   return out.bytes();
 }
 
+const Ros1TypeInfo* find_ros1_type(const std::string& datatype) {
+  static const Ros1TypeInfo known[] = {ros1_header_type(), ros1_imu_type(), ros1_point_cloud2_type()};
+  for (const Ros1TypeInfo& t : known)
+    if (datatype == t.datatype) return &t;
+  return nullptr;
+}
+
 Ros1TypeInfo ros1_header_type() {
   return {"std_msgs/Header", "2176decaecbce78abc3b96ef049fabed",
           "uint32 seq\ntime stamp\nstring frame_id\n"};

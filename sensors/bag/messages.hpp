@@ -110,5 +110,7 @@ struct Ros1TypeInfo {
 Ros1TypeInfo ros1_header_type();
 Ros1TypeInfo ros1_imu_type();
 Ros1TypeInfo ros1_point_cloud2_type();
+/// The info of one of those three by its ROS 1 name ("sensor_msgs/Imu"); nullptr for others.
+const Ros1TypeInfo* find_ros1_type(const std::string& datatype);
 
 }  // namespace trail::sensors::bag

@@ -365,11 +365,10 @@ class Ros1Writer final : public BagWriter {
     RawRos1Message m;
     m.datatype = type;
     m.md5sum = "*";
-    for (const Ros1TypeInfo& info : {ros1_header_type(), ros1_imu_type(), ros1_point_cloud2_type()})
-      if (type == info.datatype) {
-        m.md5sum = info.md5sum;
-        m.definition = info.definition;
-      }
+    if (const Ros1TypeInfo* info = find_ros1_type(type)) {
+      m.md5sum = info->md5sum;
+      m.definition = info->definition;
+    }
     m.bytes = &bytes;
     try {
       ros::Time t;
