@@ -64,7 +64,7 @@ message(STATUS "trail_sensors_bag: ROS 1 bags via ${TRAIL_ROSBAG_STORAGE_LIB}, R
 
 trail_add_library(trail_sensors_bag
   SOURCES bag_config.cpp messages.cpp cloud.cpp bag_reader.cpp ros1_bag.cpp ros2_bag.cpp
-          mcap_bag.cpp bag_writer.cpp convert.cpp
+          mcap_bag.cpp mcap_writer.cpp bag_writer.cpp convert.cpp
   DEPS trail_sensors
   PRIVATE_DEPS yaml-cpp ${TRAIL_ROSBAG_STORAGE_LIB} ${TRAIL_ROSCPP_SERIALIZATION_LIB}
                ${TRAIL_ROSTIME_LIB} ${TRAIL_CPP_COMMON_LIB} ${TRAIL_CONSOLE_BRIDGE_LIB}
