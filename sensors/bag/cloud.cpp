@@ -109,6 +109,23 @@ void for_each_point(const PointCloud2Msg& c, F&& f) {
     for (std::uint32_t i = 0; i < c.width; ++i)
       f(c.data.data() + std::size_t(r) * c.row_step + std::size_t(i) * c.point_step);
 }
+
+// Nanoseconds since the epoch as seconds, whole seconds and the rest apart (the count
+// exceeds a double's 53 bits).
+double ns_to_s(std::uint64_t ns) { return double(ns / 1000000000u) + 1e-9 * double(ns % 1000000000u); }
+
+void sort_by_time(LidarScan* out) {
+  std::stable_sort(out->points.begin(), out->points.end(),
+                   [](const LidarPoint& a, const LidarPoint& b) { return a.t < b.t; });
+}
+
+// [t_start, t_end): t_end = max(t_start + scan_period_s, last point time + 1 us), so every
+// point of the (sorted) scan lies inside.
+void set_span(double t_start, double scan_period_s, LidarScan* out) {
+  out->t_start = t_start;
+  out->t_end = t_start + scan_period_s;
+  if (!out->points.empty()) out->t_end = std::max(out->t_end, out->points.back().t + 1e-6);
+}
 }  // namespace
 
 bool radar_detections(const PointCloud2Msg& c, const RadarReadOptions& opt,
@@ -182,20 +199,18 @@ bool lidar_scan(const PointCloud2Msg& c, const LidarReadOptions& opt, double sca
     q.intensity = float(in);
     out->points.push_back(q);
   });
-  std::stable_sort(out->points.begin(), out->points.end(),
-                   [](const LidarPoint& a, const LidarPoint& b) { return a.t < b.t; });
+  sort_by_time(out);
   // t_start: the stamp for offset layouts (their points follow it), the earliest point for
   // absolute ones, the earlier of the two for relative seconds (points may precede it).
-  out->t_start = stamp;
+  double t_start = stamp;
   if (!out->points.empty()) {
     const double first = out->points.front().t;
     if (opt.time_layout == LidarTimeLayout::kAbsoluteS || opt.time_layout == LidarTimeLayout::kAbsoluteNs)
-      out->t_start = first;
+      t_start = first;
     else if (opt.time_layout == LidarTimeLayout::kRelativeS)
-      out->t_start = std::min(stamp, first);
+      t_start = std::min(stamp, first);
   }
-  out->t_end = out->t_start + scan_period_s;
-  if (!out->points.empty()) out->t_end = std::max(out->t_end, out->points.back().t + 1e-6);
+  set_span(t_start, scan_period_s, out);
   return true;
 }
 
@@ -214,21 +229,14 @@ bool livox_scan(const LivoxCustomMsg& m, const LidarReadOptions& opt, double sca
       ++drops->too_close;
       continue;
     }
-    // Whole seconds and the rest apart: nanoseconds since 1970 exceed a double's 53 bits.
-    const std::uint64_t ns = m.timebase + p.offset_time;
     LidarPoint q;
-    q.t = double(ns / 1000000000u) + 1e-9 * double(ns % 1000000000u);
+    q.t = ns_to_s(m.timebase + p.offset_time);
     q.p_L = x;
     q.intensity = float(p.reflectivity);
     out->points.push_back(q);
   }
-  std::stable_sort(out->points.begin(), out->points.end(),
-                   [](const LidarPoint& a, const LidarPoint& b) { return a.t < b.t; });
-  const std::uint64_t base = m.timebase;
-  out->t_start = out->points.empty() ? double(base / 1000000000u) + 1e-9 * double(base % 1000000000u)
-                                     : out->points.front().t;
-  out->t_end = out->t_start + scan_period_s;
-  if (!out->points.empty()) out->t_end = std::max(out->t_end, out->points.back().t + 1e-6);
+  sort_by_time(out);
+  set_span(out->points.empty() ? ns_to_s(m.timebase) : out->points.front().t, scan_period_s, out);
   return true;
 }
 
