@@ -5,6 +5,7 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -54,9 +55,13 @@ bool unzstd_file(const std::string& in_path, const std::string& out_path, std::s
     return false;
   }
   ZSTD_DStream* ds = ZSTD_createDStream();
+  if (!ds) {
+    *error = in_path + ": zstd: cannot create a decompression stream";
+    return false;
+  }
   std::vector<char> ibuf(ZSTD_DStreamInSize()), obuf(ZSTD_DStreamOutSize());
   std::size_t last = 0;
-  bool ok = ds != nullptr;
+  bool ok = true;
   while (ok && in) {
     in.read(ibuf.data(), std::streamsize(ibuf.size()));
     ZSTD_inBuffer input{ibuf.data(), std::size_t(in.gcount()), 0};
@@ -233,10 +238,7 @@ std::vector<std::string> BagStats::summary() const {
 // --------------------------------------------------------------------------- reader
 
 BagReader::BagReader() = default;
-BagReader::~BagReader() {
-  storage_.reset();
-  remove_temp_dir();
-}
+BagReader::~BagReader() { remove_temp_dir(); }
 
 void BagReader::remove_temp_dir() {
   storage_.reset();  // it may hold the files open
@@ -253,6 +255,7 @@ const std::vector<TopicInfo>& BagReader::topics() const {
 
 bool BagReader::open(const std::string& path, const BagConfig& config, std::string* error) {
   storage_.reset();
+  lidar_livox_ = false;
   path_ = path;
   config_ = config;
   std::string why;
@@ -265,7 +268,7 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
   remove_temp_dir();
   auto unpack = [&](std::string* f) {
     if (temp_dir_.empty()) {
-      static int counter = 0;
+      static std::atomic<int> counter{0};  // readers may open in several threads
       temp_dir_ = (fs::temp_directory_path() /
                    ("trail_bag_" + std::to_string(::getpid()) + "_" + std::to_string(counter++)))
                       .string();
@@ -320,13 +323,12 @@ bool BagReader::open(const std::string& path, const BagConfig& config, std::stri
                              (have.empty() ? std::string(" none") : have));
     }
     // The LiDAR may come as Livox's CustomMsg instead of a PointCloud2 (xfer_format 1).
-    const bool livox = key == std::string("lidar_topic") && is_livox_custom_type(found->type, enc);
-    if (key == std::string("lidar_topic")) lidar_livox_ = livox;
+    const bool lidar = key == std::string("lidar_topic");
+    const bool livox = lidar && is_livox_custom_type(found->type, enc);
+    if (lidar) lidar_livox_ = livox;
     if (found->type != type && !livox)
       return fail(error, path + ": " + key + " '" + topic + "' has type " + found->type + ", expected " + type +
-                             (key == std::string("lidar_topic")
-                                  ? " or " + type_name("livox_ros_driver2", "CustomMsg", enc)
-                                  : std::string()));
+                             (lidar ? " or " + type_name("livox_ros_driver2", "CustomMsg", enc) : std::string()));
     message_count_ += found->count;
   }
   sequence_ = config.sequence.empty() ? fs::path(source).filename().replace_extension().string()
