@@ -42,6 +42,12 @@ std::string note_with(const estimator::RunRecord& run, const std::string& text) 
   return last;
 }
 
+/// The number right after `prefix` in note (NaN when the prefix is absent).
+double number_after(const std::string& note, const std::string& prefix) {
+  const std::size_t at = note.find(prefix);
+  return at == std::string::npos ? NAN : std::stod(note.substr(at + prefix.size()));
+}
+
 }  // namespace
 
 TEST_CASE("input checks: point times relative to the scan start are named while they last", "[estimator]") {
@@ -200,10 +206,7 @@ TEST_CASE("input checks: radar stamps late or early against the IMU are named", 
     };
     return run_full(s);
   };
-  auto shown_ms = [](const std::string& note) {
-    const std::size_t at = note.find("radar stamps look ");
-    return at == std::string::npos ? NAN : std::stod(note.substr(at + 18));
-  };
+  auto shown_ms = [](const std::string& note) { return number_after(note, "radar stamps look "); };
   const estimator::RunRecord late = run(0.06), early = run(-0.06), ok = run(0.0);
   const std::string late_note = note_with(late, "radar stamps look");
   INFO(late_note);
@@ -228,10 +231,7 @@ TEST_CASE("input checks: a wrong radar rotation is named by the sign check's fra
     };
     return run_full(s);
   };
-  auto shown_deg = [](const std::string& note) {
-    const std::size_t at = note.find("ego-velocity points ");
-    return at == std::string::npos ? NAN : std::stod(note.substr(at + 20));
-  };
+  auto shown_deg = [](const std::string& note) { return number_after(note, "ego-velocity points "); };
   const estimator::RunRecord r90 = run(90.0), r25 = run(25.0), ok = run(0.0);
   const std::string n90 = note_with(r90, "ego-velocity points"), n25 = note_with(r25, "ego-velocity points");
   INFO(n90 << "\n" << n25);
