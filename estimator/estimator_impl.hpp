@@ -187,6 +187,25 @@ struct Estimator::Impl {
   void check_time_offset(const std::vector<DopplerObs>& dop, double t_b);
   /// Writes the check's note (once; finish() calls it if the frames did not run out).
   void conclude_time_offset();
+  /// LiDAR tilt check (lidar_step.cpp): in the first scans, the ground's normal (the scan
+  /// normals about the IMU's vertical, mapped into the LiDAR frame through T_I_L) against that
+  /// vertical. A T_I_L whose roll or pitch is wrong tilts the ground by the error; the map
+  /// then lies tilted against gravity and every window fits a compromise. Yaw about the
+  /// vertical is invisible to it.
+  struct LidarTiltCheck {
+    /// Per scan with level surfaces: the rotation vector taking their normal to the vertical
+    /// (LiDAR frame).
+    std::vector<Vector3d> turn_L;
+    int scans = 0;                 ///< scans looked at
+    bool done = false;
+  } tilt_check;
+  static constexpr int kTiltScans = 30;      ///< scans with level surfaces before the verdict
+  static constexpr int kTiltMaxScans = 100;  ///< scans looked at before giving up
+  static constexpr double kTiltWarn = 2.0 * M_PI / 180.0;  ///< a median tilt beyond this is noted [rad]
+  /// One diagnosed scan's normals (LiDAR frame at t_b, R_b = R_W_I(t_b)) into the check.
+  void check_lidar_tilt(const std::vector<Vector3d>& normals_L, const Matrix3d& R_b);
+  /// Writes the check's note (once; finish() calls it if the scans did not run out).
+  void conclude_lidar_tilt();
   /// What the residuals shared by a window's solves are built from (all views).
   struct WindowInputs {
     double t_a, t_b;

@@ -1,7 +1,9 @@
 // The window's LiDAR side (DESIGN.md section 5): preprocessing, the point-to-plane residual
 // candidates and their residuals, the map update (step 9), and the notes on a scan whose
 // points the preprocessing could not use.
+#include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "estimator/estimator_impl.hpp"
@@ -140,6 +142,95 @@ void Estimator::Impl::note_lidar_point_ranges(const sensors::LidarScan& scan, Sc
                 n && r_sum / double(n) > 10.0 * opt.max_range_m ? "points in millimetres, not metres?"
                                                                    : "check min_range_m / max_range_m for this LiDAR");
   notes.push_back(note);
+}
+
+// A wrong roll or pitch in T_I_L passes every other check: the scans register to a map
+// built through the same wrong rotation, so the map lies tilted against gravity and each
+// window settles a compromise between the LiDAR and the accelerometer (measured, 20 s,
+// full: 2 deg costs 1.4-2.2x the ATE, 5 deg 4-6x; building, park). The first scans,
+// taken at the standstill or just after it, have their roll and pitch from gravity: there
+// the normal of level surfaces, brought to the IMU frame through T_I_L, should be the
+// vertical. Per scan those normals are found by a mean shift about the vertical in narrowing
+// cones (floors and ceilings alike: the LiDAR may see little floor nearby); the per-axis
+// median of the turns that would bring them to the vertical, over kTiltScans scans, is the
+// verdict. Measured: right calibration 0.2-0.4 deg on the six scenes (the accelerometer
+// bias tilts the still gravity), 2 deg shows as 2.1-2.2; a round tunnel's ceiling is level
+// in any roll, so there roll shows at ~60 %. Yaw about the vertical is invisible to it.
+void Estimator::Impl::check_lidar_tilt(const std::vector<Vector3d>& normals_L, const Matrix3d& R_b) {
+  LidarTiltCheck& c = tilt_check;
+  if (c.done) return;
+  ++c.scans;
+  const Vector3d up_L = T_I_L.R.transpose() * (R_b.transpose() * Vector3d::UnitZ());
+  // Level surfaces: at least a twentieth of the scan's normals, and no fewer than kMinLevel.
+  constexpr std::size_t kMinLevel = 10;
+  const std::size_t min_count = std::max(kMinLevel, normals_L.size() / 20);
+  Vector3d g = up_L;
+  std::size_t count = 0;
+  for (const double cone_deg : {20.0, 10.0, 5.0}) {
+    const double cos_cone = std::cos(cone_deg * M_PI / 180.0);
+    Vector3d sum = Vector3d::Zero();
+    count = 0;
+    for (const Vector3d& n : normals_L) {
+      const double c_n = n.dot(g);  // floors face up, ceilings down: either is level
+      if (std::abs(c_n) >= cos_cone) {
+        sum += c_n > 0.0 ? n : Vector3d(-n);
+        ++count;
+      }
+    }
+    if (count < min_count) break;
+    g = sum.normalized();
+  }
+  if (count >= min_count) {
+    const Vector3d axis = g.cross(up_L);
+    const double angle = std::atan2(axis.norm(), g.dot(up_L));
+    c.turn_L.push_back(axis.norm() > 0.0 ? Vector3d(axis.normalized() * angle) : Vector3d::Zero());
+  }
+  if (int(c.turn_L.size()) >= kTiltScans || c.scans >= kTiltMaxScans) conclude_lidar_tilt();
+}
+
+void Estimator::Impl::conclude_lidar_tilt() {
+  LidarTiltCheck& c = tilt_check;
+  if (c.done) return;
+  c.done = true;
+  if (c.scans == 0) return;  // no scan diagnosed: nothing to say
+  constexpr std::size_t kMinScans = 10;
+  char buf[512];
+  if (c.turn_L.size() < kMinScans) {
+    std::snprintf(buf, sizeof buf,
+                  "LiDAR tilt check: no level surfaces in the first %d scans (%zu with them: a twentieth of a "
+                  "scan's normals within 20 deg of the IMU's vertical): T_I_L's roll and pitch not checked",
+                  c.scans, c.turn_L.size());
+    notes.push_back(buf);
+    return;
+  }
+  // Per axis, the median of the scans' turns: a scan's own angle carries its normals' noise
+  // in a random direction (on the tunnel's curved ceiling ~2 deg), the median turn does not.
+  Vector3d turn;
+  std::vector<double> a(c.turn_L.size());
+  for (int k = 0; k < 3; ++k) {
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = c.turn_L[i](k);
+    std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
+    turn(k) = a[a.size() / 2];
+  }
+  const double tilt = turn.norm();
+  constexpr double kDeg = 180.0 / M_PI;
+  if (tilt >= kTiltWarn) {
+    // The rotation that would level them: T_I_L's R times the turn (LiDAR frame).
+    const Eigen::Quaterniond q(Matrix3d(T_I_L.R * Eigen::AngleAxisd(turn.norm(), turn.normalized())));
+    std::snprintf(buf, sizeof buf,
+                  "warning: the level surfaces of the first %zu scans lie %.1f deg off the IMU's vertical (levelled "
+                  "by turning the LiDAR %+.1f deg about its x, %+.1f about its y, %+.1f about its z): T_I_L's roll or "
+                  "pitch looks wrong by that much, or the robot started on a slope; on level ground T_I_L's "
+                  "rotation q_xyzw [%.6f, %.6f, %.6f, %.6f] fits (its yaw unchanged: not observable here)",
+                  c.turn_L.size(), tilt * kDeg, turn.x() * kDeg, turn.y() * kDeg, turn.z() * kDeg, q.x(), q.y(),
+                  q.z(), q.w());
+  } else {
+    std::snprintf(buf, sizeof buf,
+                  "LiDAR tilt check: the level surfaces lie %.2f deg off the IMU's vertical (per-axis median "
+                  "over %zu scans): T_I_L's roll and pitch fit",
+                  tilt * kDeg, c.turn_L.size());
+  }
+  notes.push_back(buf);
 }
 
 }  // namespace trail::estimator

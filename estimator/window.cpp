@@ -314,6 +314,7 @@ frontend::Degeneracy Estimator::Impl::diagnose_scan(const std::vector<sensors::L
   dopt.min_normals = std::size_t(opt.min_normals);
   const frontend::Degeneracy deg = frontend::diagnoseDegeneracy(normals.normals, dopt);
   *ms_normals = ms_since(t_n);
+  check_lidar_tilt(normals.normals, R_b);  // an input check, not reweighting time
   return deg;
 }
 

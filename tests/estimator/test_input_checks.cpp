@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "sim_run.hpp"
@@ -245,4 +246,46 @@ TEST_CASE("input checks: a wrong radar rotation is named by the sign check's fra
   CHECK(notes_with(r25, "radar Doppler sign agrees") == 1);
   CHECK(notes_with(ok, "ego-velocity points") == 0);
   CHECK(notes_with(ok, "radar Doppler sign agrees") == 1);
+}
+
+TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
+  // The estimator's T_I_L turned 3 deg about the LiDAR's x (roll) or y (pitch): the level
+  // surfaces of the first scans lie that far off the IMU's vertical, and the rotation the
+  // note proposes is the true one within a degree. Turned about z (yaw) nothing shows: the
+  // vertical cannot see it. The calibration as simulated passes.
+  auto run = [](const Eigen::Vector3d& axis, double deg, Eigen::Matrix3d* R_true) {
+    SimSpec s = spec("building", 13, 6.0, 2000);
+    s.calibration_edit = [axis, deg, R_true](sensors::Calibration& c) {
+      *R_true = c.T_I_L.R;
+      c.T_I_L.R = c.T_I_L.R * Eigen::AngleAxisd(deg * M_PI / 180.0, axis).toRotationMatrix();
+    };
+    return run_full(s);
+  };
+  auto shown_deg = [](const std::string& note) { return number_after(note, "of the first 30 scans lie "); };
+  auto proposed = [](const std::string& note) {
+    const std::size_t at = note.find("q_xyzw [");
+    REQUIRE(at != std::string::npos);
+    double q[4];
+    REQUIRE(std::sscanf(note.c_str() + at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
+    return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+  };
+  auto angle_deg = [](const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
+    return Eigen::AngleAxisd(A.transpose() * B).angle() * 180.0 / M_PI;
+  };
+  Eigen::Matrix3d R_x, R_y, R_z, R_ok;
+  const estimator::RunRecord roll = run(Eigen::Vector3d::UnitX(), 3.0, &R_x);
+  const estimator::RunRecord pitch = run(Eigen::Vector3d::UnitY(), -3.0, &R_y);
+  const estimator::RunRecord yaw = run(Eigen::Vector3d::UnitZ(), 5.0, &R_z);
+  const estimator::RunRecord ok = run(Eigen::Vector3d::UnitX(), 0.0, &R_ok);
+  for (const auto* r : {&roll, &pitch}) {
+    const std::string note = note_with(*r, "T_I_L's roll or pitch looks wrong");
+    INFO(note);
+    CHECK(std::abs(shown_deg(note) - 3.0) < 0.7);
+    CHECK(angle_deg(proposed(note), r == &roll ? R_x : R_y) < 1.0);
+  }
+  CHECK(notes_with(yaw, "T_I_L's roll or pitch looks wrong") == 0);
+  CHECK(notes_with(ok, "T_I_L's roll or pitch looks wrong") == 0);
+  const std::string ok_note = note_with(ok, "LiDAR tilt check: the level surfaces lie ");
+  INFO(ok_note);
+  CHECK(number_after(ok_note, "LiDAR tilt check: the level surfaces lie ") < 1.0);
 }
