@@ -104,6 +104,7 @@ std::vector<ScanResult> Estimator::finish() {
   I.radar.clear();
   I.conclude_time_offset();
   I.conclude_lidar_tilt();
+  I.conclude_lidar_time_offset();
   // Radar frames came but not one fell inside a window: the radar's stamps are on another
   // clock (or offset by far more than a window), and every window ran without radar.
   if (I.opt.mode != Mode::kLio && I.counters.radar_frames_used == 0 && std::isfinite(I.first_radar_t) &&

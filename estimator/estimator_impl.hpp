@@ -252,6 +252,51 @@ struct Estimator::Impl {
     }
   };
   WindowLidar window_lidar;  ///< the current window's; reused window to window
+  /// LiDAR-IMU time offset check (lidar_step.cpp). The solved spline follows both clocks
+  /// (measured: a 50 ms offset leaves the scans fitting it best 12-17 ms off), so the scans
+  /// are judged against the gyro alone: each scan's matched points deskewed with the gyro's
+  /// rotation relative to the scan end, its times shifted by each lag in +-kLidarLagRange,
+  /// and the scan registered to its planes again (6 dof, linearised) at every lag; the lag
+  /// whose motion distortion fits best is the offset. Each scan is evaluated once the gyro
+  /// past it has arrived and its spline is final.
+  struct LidarTimeCheck {
+    struct Point {
+      double t;
+      Vector3d x_I;  ///< T_I_L p_L
+      Vector3d n_W, q_W;
+    };
+    struct Scan {
+      double t_a, t_b;
+      std::vector<Point> points;
+    };
+    std::vector<Scan> pending;              ///< time order
+    std::vector<std::vector<Point>> spare;  ///< the evaluated scans' point lists, for reuse
+    std::vector<std::pair<double, Vector3d>> gyro;  ///< the IMU samples' (t, gyro) still needed
+    std::vector<double> cost;               ///< per lag: sum over scans of the mean capped residual^2
+    // One scan's working tables: per gyro interval its start time, rotation and rate; the
+    // rotation on the lag grid; per lag the rotation to the scan end, the normal equations and
+    // the cost.
+    std::vector<double> tab_t;
+    std::vector<Matrix3d> tab_R, grid_R, lag_M;
+    std::vector<Vector3d> tab_w;
+    std::vector<Eigen::Matrix<double, 6, 6>> lag_H;
+    std::vector<Eigen::Matrix<double, 6, 1>> lag_b;
+    std::vector<double> lag_cost;
+    std::int64_t scans = 0, points = 0;
+    bool done = false;
+  } lidar_time_check;
+  static constexpr double kLidarLagRange = 0.15;  ///< [s] shifts searched, either way
+  static constexpr double kLidarLagStep = 0.005;  ///< [s]
+  static constexpr int kLidarTimeScans = 200;     ///< scans with motion before the verdict
+  static constexpr std::size_t kLidarTimePoints = 48;  ///< matched points kept per scan
+  /// Queues a solved window's matched points (L->good_solved) and evaluates the scans whose
+  /// gyro and spline are complete (t_b: the window end).
+  void check_lidar_time_offset(const WindowLidar& L, const std::vector<const sensors::ImuSample*>& imu_w,
+                               double t_a, double t_b);
+  /// One queued scan's cost per lag into lidar_time_check.cost (false: not evaluated).
+  bool lidar_time_costs(const LidarTimeCheck::Scan& scan);
+  /// Writes the check's note (once; finish() calls it if the scans did not run out).
+  void conclude_lidar_time_offset();
   detail::ImuWindow imu_window;  ///< the current window's IMU samples; reused
   std::vector<solver::BlockId> marginalise_remove;  ///< marginalise_window's list; reused
   /// filter_radar's and doppler_scales' results and working memory, reused window to window.

@@ -1,6 +1,7 @@
 // The window's LiDAR side (DESIGN.md section 5): preprocessing, the point-to-plane residual
 // candidates and their residuals, the map update (step 9), and the notes on a scan whose
 // points the preprocessing could not use.
+#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -8,6 +9,7 @@
 
 #include "estimator/estimator_impl.hpp"
 #include "estimator/factors.hpp"
+#include "spline/so3.hpp"
 
 namespace trail::estimator {
 
@@ -229,6 +231,218 @@ void Estimator::Impl::conclude_lidar_tilt() {
                   "LiDAR tilt check: the level surfaces lie %.2f deg off the IMU's vertical (per-axis median "
                   "over %zu scans): T_I_L's roll and pitch fit",
                   tilt * kDeg, c.turn_L.size());
+  }
+  notes.push_back(buf);
+}
+
+// A LiDAR whose stamps run late or early against the IMU (a driver stamping on arrival, an
+// unsynchronised clock) passes every other check, and the solved spline splits the
+// difference between the two clocks. The gyro alone does not: a scan deskewed with the
+// gyro's rotation (relative to the scan end, so the spline's own timing drops out) fits its
+// planes best when its point times are shifted by the offset. Per scan and lag: the kept
+// points deskewed that way on the spline's positions, registered to their planes again (a
+// linearised 6-dof step about the scan end: a constant pose error is no timing error), and
+// the mean capped residual^2 after it. Summed over kLidarTimeScans scans with motion.
+// Measured (20 s, seed 2, full / lio alike): right stamps read -0.1..+0.2 ms on the six
+// scenes (seeds 1-3: -0.4..+0.2), the simulator's miscal rig -2.3..-2.9; 10 ms late reads 9,
+// 20 reads 17-18, 50 reads 44-49 (seeds 1-3: 34-49: the map, built on the way, carries part
+// of the offset), 100 reads 91-98, 50 early reads 48-49 early. Cost: ~0.07 ms per scan for
+// the first ~20 s of scans.
+void Estimator::Impl::check_lidar_time_offset(const WindowLidar& L,
+                                              const std::vector<const sensors::ImuSample*>& imu_w, double t_a,
+                                              double t_b) {
+  LidarTimeCheck& c = lidar_time_check;
+  if (c.done) return;
+  const int lags = int(std::lround(2.0 * kLidarLagRange / kLidarLagStep)) + 1;
+  if (c.cost.empty()) c.cost.assign(std::size_t(lags), 0.0);
+  for (const sensors::ImuSample* s : imu_w) c.gyro.emplace_back(s->t, s->gyro);
+  const std::size_t n_good = L.good_solved.size();
+  if (n_good >= kLidarTimePoints) {
+    LidarTimeCheck::Scan scan{t_a, t_b, {}};
+    if (!c.spare.empty()) {
+      scan.points = std::move(c.spare.back());
+      c.spare.pop_back();
+    }
+    scan.points.clear();
+    // A uniform stride over the matches, which are in time order.
+    for (std::size_t k = 0; k < kLidarTimePoints; ++k) {
+      const std::size_t i = L.good_solved[frontend::capIndex(k, n_good, kLidarTimePoints)];
+      const frontend::PlaneMatch& m = *L.assoc[i];
+      scan.points.push_back({L.points[i].t, T_I_L.R * L.points[i].p_L + T_I_L.t, m.n_W, m.q_W});
+    }
+    c.pending.push_back(std::move(scan));
+  }
+  // A scan is evaluated once the gyro reaches kLidarLagRange past its end (and its spline
+  // has had two more windows to settle).
+  while (!c.pending.empty() && c.pending.front().t_b + kLidarLagRange + 0.05 <= t_b) {
+    if (lidar_time_costs(c.pending.front())) ++c.scans;
+    c.spare.push_back(std::move(c.pending.front().points));
+    c.pending.erase(c.pending.begin());
+    if (c.scans >= kLidarTimeScans) {
+      conclude_lidar_time_offset();
+      return;
+    }
+  }
+  // Gyro samples no queued scan can need any more.
+  const double t_need = (c.pending.empty() ? t_b : c.pending.front().t_a) - kLidarLagRange - 0.05;
+  std::size_t drop = 0;
+  while (drop < c.gyro.size() && c.gyro[drop].first < t_need) ++drop;
+  c.gyro.erase(c.gyro.begin(), c.gyro.begin() + std::ptrdiff_t(drop));
+}
+
+bool Estimator::Impl::lidar_time_costs(const LidarTimeCheck::Scan& scan) {
+  LidarTimeCheck& c = lidar_time_check;
+  const double t_lo = scan.t_a - kLidarLagRange, t_hi = scan.t_b + kLidarLagRange;
+  if (!traj->contains(scan.t_a) || !traj->contains(scan.t_b)) return false;
+  // The gyro's rotation over [t_lo, t_hi] relative to its first sample: knots at the sample
+  // times; each sample averages the interval centred on it, so the rate between two samples
+  // is their mean.
+  c.tab_t.clear();
+  c.tab_R.clear();
+  c.tab_w.clear();
+  double max_rate = 0.0;
+  for (std::size_t i = 0; i + 1 < c.gyro.size(); ++i) {
+    const double t0 = c.gyro[i].first, t1 = c.gyro[i + 1].first;
+    if (t1 < t_lo) continue;
+    if (t0 > t_hi) break;
+    const Vector3d w = 0.5 * (c.gyro[i].second + c.gyro[i + 1].second) - bg;
+    if (c.tab_t.empty()) c.tab_R.push_back(Matrix3d::Identity());
+    else c.tab_R.push_back(c.tab_R.back() * trail::so3::Exp(c.tab_w.back() * (t0 - c.tab_t.back())));
+    c.tab_t.push_back(t0);
+    c.tab_w.push_back(w);
+    max_rate = std::max(max_rate, w.norm());
+  }
+  // The table must span the shifted scan, gap-free (a gap would read as a rotation pause).
+  if (c.tab_t.empty() || c.tab_t.front() > t_lo || c.gyro.back().first < t_hi) return false;
+  for (std::size_t i = 1; i < c.tab_t.size(); ++i)
+    if (c.tab_t[i] - c.tab_t[i - 1] > opt.imu_gap_s) return false;
+  // Without rotation every lag fits alike: such a scan tells nothing (and would only
+  // flatten the sum).
+  constexpr double kMinRate = 0.05;  // [rad/s]
+  if (max_rate < kMinRate) return false;
+  auto rot_at = [&](double t, std::size_t* i) {
+    while (*i + 1 < c.tab_t.size() && c.tab_t[*i + 1] <= t) ++*i;
+    return Matrix3d(c.tab_R[*i] * trail::so3::Exp(c.tab_w[*i] * (t - c.tab_t[*i])));
+  };
+  // The rotation on the lag grid's spacing from t_lo - one step (one Exp per entry): a time
+  // t + lag_k falls between entries i + k and i + k + 1 at the same fraction for every k, and
+  // over one 5 ms step the rotation is linear to ~1e-6 rad.
+  const int lags = int(c.cost.size());
+  const double t_grid = t_lo - kLidarLagStep;
+  const int n_grid = int(std::ceil((t_hi - t_grid) / kLidarLagStep)) + 2;
+  c.grid_R.resize(std::size_t(n_grid));
+  std::size_t i_tab = 0;
+  for (int m = 0; m < n_grid; ++m)
+    c.grid_R[std::size_t(m)] = rot_at(std::clamp(t_grid + kLidarLagStep * m, c.tab_t.front(), t_hi), &i_tab);
+  auto grid_at = [&](double t, int* i, double* f) {  // t - kLidarLagRange on the grid
+    const double u = std::clamp((t - kLidarLagRange - t_grid) / kLidarLagStep, 0.0, double(n_grid - lags - 1));
+    *i = std::min(int(u), n_grid - lags - 2);
+    *f = u - *i;
+  };
+  const Matrix3d R_b = traj->rot.rotation(scan.t_b);
+  const Vector3d p_b = traj->pos.position(scan.t_b);
+  // Per lag: M_k = R_b R_g(t_b + lag_k)^T takes the gyro's rotation to the scan end's.
+  c.lag_M.resize(std::size_t(lags));
+  {
+    int i;
+    double f;
+    grid_at(scan.t_b, &i, &f);
+    for (int k = 0; k < lags; ++k) {
+      const Matrix3d R = (1.0 - f) * c.grid_R[std::size_t(i + k)] + f * c.grid_R[std::size_t(i + k + 1)];
+      c.lag_M[std::size_t(k)] = R_b * R.transpose();
+    }
+  }
+  // Per lag the normal equations of the re-registration (H, b) and the
+  // cost, accumulated point by point.
+  constexpr double kCap = 0.1;  // [m] a point farther off its plane counts as this far
+  c.lag_H.assign(std::size_t(lags), Eigen::Matrix<double, 6, 6>::Zero());
+  c.lag_b.assign(std::size_t(lags), Eigen::Matrix<double, 6, 1>::Zero());
+  c.lag_cost.assign(std::size_t(lags), 0.0);
+  const std::size_t n = scan.points.size();
+  for (const auto& q : scan.points) {
+    const Vector3d p_q = traj->pos.position(q.t);
+    int i;
+    double f;
+    grid_at(q.t, &i, &f);
+    Vector3d y_prev = c.grid_R[std::size_t(i)] * q.x_I;
+    for (int k = 0; k < lags; ++k) {
+      const Vector3d y_next = c.grid_R[std::size_t(i + k + 1)] * q.x_I;
+      const Vector3d x = c.lag_M[std::size_t(k)] * ((1.0 - f) * y_prev + f * y_next) + p_q;
+      y_prev = y_next;
+      const double r = q.n_W.dot(x - q.q_W);
+      if (!(std::abs(r) <= kCap)) {
+        c.lag_cost[std::size_t(k)] += kCap * kCap;
+        continue;
+      }
+      Eigen::Matrix<double, 6, 1> J;
+      J << (x - p_b).cross(q.n_W), q.n_W;
+      c.lag_H[std::size_t(k)].noalias() += J * J.transpose();
+      c.lag_b[std::size_t(k)] += J * r;
+      c.lag_cost[std::size_t(k)] += r * r;
+    }
+  }
+  for (int k = 0; k < lags; ++k) {
+    Eigen::Matrix<double, 6, 6>& H = c.lag_H[std::size_t(k)];
+    const Eigen::Matrix<double, 6, 1>& b = c.lag_b[std::size_t(k)];
+    // Directions the planes leave free (a tunnel's axis) get no step.
+    H.diagonal().array() += 1e-6 * (1.0 + H.trace());
+    const double reduction = b.dot(H.ldlt().solve(b));
+    c.cost[std::size_t(k)] += std::max(0.0, c.lag_cost[std::size_t(k)] - reduction) / double(n);
+  }
+  c.points += std::int64_t(n);
+  return true;
+}
+
+void Estimator::Impl::conclude_lidar_time_offset() {
+  LidarTimeCheck& c = lidar_time_check;
+  if (c.done) return;
+  c.done = true;
+  c.pending = {};
+  c.spare = {};
+  c.gyro = {};
+  if (c.cost.empty()) return;  // no scan solved with plane matches: nothing to say
+  constexpr std::int64_t kMinScans = 30;
+  constexpr double kNoteLag = 0.008;  // [s] smaller offsets are not noted
+  char buf[512];
+  if (c.scans < kMinScans) {
+    std::snprintf(buf, sizeof buf,
+                  "LiDAR time offset check: too few scans with motion and plane matches to tell (%lld)",
+                  static_cast<long long>(c.scans));
+    notes.push_back(buf);
+    return;
+  }
+  const std::vector<double>& J = c.cost;
+  const int lags = int(J.size()), zero = lags / 2;
+  const int best = int(std::min_element(J.begin(), J.end()) - J.begin());
+  const double worst = *std::max_element(J.begin(), J.end());
+  double lag = -kLidarLagRange + kLidarLagStep * best;
+  if (best > 0 && best < lags - 1) {
+    const double den = J[std::size_t(best - 1)] - 2.0 * J[std::size_t(best)] + J[std::size_t(best + 1)];
+    if (den > 0.0) lag += kLidarLagStep * 0.5 * (J[std::size_t(best - 1)] - J[std::size_t(best + 1)]) / den;
+  }
+  const double n = double(c.scans);
+  const double rms_best = std::sqrt(J[std::size_t(best)] / n), rms_zero = std::sqrt(J[std::size_t(zero)] / n);
+  if (!(worst > 1.2 * J[std::size_t(best)])) {
+    std::snprintf(buf, sizeof buf,
+                  "LiDAR time offset check undecided: the scans fit every shift within +-%.0f ms about equally "
+                  "(too little rotation?)",
+                  1e3 * kLidarLagRange);
+  } else if (std::abs(lag) >= kNoteLag && J[std::size_t(zero)] > 1.1 * J[std::size_t(best)]) {
+    // The points want earlier times (lag < 0): their stamps are late.
+    const bool edge = best == 0 || best == lags - 1;
+    std::snprintf(buf, sizeof buf,
+                  "warning: LiDAR point times look %.0f ms %s against the IMU%s: the scans' motion distortion "
+                  "fits the gyro best with their times shifted by that much (residual RMS %.3f m, %.3f as "
+                  "stamped; %lld scans; the map built on the way carries part of an offset, so it may be up to "
+                  "a third more); check the LiDAR's time stamping (driver stamping on arrival, clock sync, the "
+                  "point time field)",
+                  1e3 * std::abs(lag), lag < 0 ? "late" : "early", edge ? " or more (the search ends there)" : "",
+                  rms_best, rms_zero, static_cast<long long>(c.scans));
+  } else {
+    std::snprintf(buf, sizeof buf,
+                  "LiDAR time offset check: the scans fit the stamps (best shift %+.1f ms, residual RMS %.4f m, "
+                  "%.4f as stamped; %lld scans)",
+                  1e3 * lag, rms_best, rms_zero, static_cast<long long>(c.scans));
   }
   notes.push_back(buf);
 }

@@ -289,3 +289,36 @@ TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation 
   INFO(ok_note);
   CHECK(number_after(ok_note, "LiDAR tilt check: the level surfaces lie ") < 1.0);
 }
+
+TEST_CASE("input checks: LiDAR stamps late or early against the IMU are named", "[estimator]") {
+  // Every scan's times (its span and each point's) shifted by 40 ms either way: deskewed with
+  // the gyro, the scans fit their planes best with the shift undone, and the note says by
+  // how much and which way (reading low by up to a third: the map carries part of it). The
+  // stamps as simulated fit within 3 ms, without a warning.
+  auto run = [](double shift_s) {
+    SimSpec s = spec("park", 14, 8.0, 2000);
+    s.tamper = [shift_s](estimator::InputChunk& in, std::int64_t) {
+      if (!in.has_scan) return;
+      in.scan.t_start += shift_s;
+      in.scan.t_end += shift_s;
+      for (auto& p : in.scan.points) p.t += shift_s;
+    };
+    return run_full(s);
+  };
+  auto shown_ms = [](const std::string& note) { return number_after(note, "LiDAR point times look "); };
+  const estimator::RunRecord late = run(0.04), early = run(-0.04), ok = run(0.0);
+  const std::string late_note = note_with(late, "LiDAR point times look");
+  INFO(late_note);
+  CHECK(late_note.find("ms late against the IMU") != std::string::npos);
+  CHECK(shown_ms(late_note) > 26.0);
+  CHECK(shown_ms(late_note) < 45.0);
+  const std::string early_note = note_with(early, "LiDAR point times look");
+  INFO(early_note);
+  CHECK(early_note.find("ms early against the IMU") != std::string::npos);
+  CHECK(shown_ms(early_note) > 26.0);
+  CHECK(shown_ms(early_note) < 45.0);
+  CHECK(notes_with(ok, "LiDAR point times look") == 0);
+  const std::string ok_note = note_with(ok, "LiDAR time offset check: the scans fit the stamps (best shift ");
+  INFO(ok_note);
+  CHECK(std::abs(number_after(ok_note, "(best shift ")) < 3.0);
+}
