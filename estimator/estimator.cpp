@@ -31,8 +31,7 @@ using namespace detail;
 Estimator::Estimator(const Options& options, const sensors::Calibration& calibration) {
   std::string why;
   if (!options.is_valid(&why)) throw std::invalid_argument(why);
-  if (!(calibration.gravity > 0.0) || !(calibration.imu_rate_hz > 0.0))
-    throw std::invalid_argument("Calibration: gravity and imu_rate_hz must be positive");
+  if (!calibration.is_valid(&why)) throw std::invalid_argument("Calibration: " + why);
   impl_ = std::make_unique<Impl>(options, calibration);
 }
 Estimator::~Estimator() = default;

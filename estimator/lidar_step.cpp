@@ -403,7 +403,7 @@ void Estimator::Impl::conclude_lidar_time_offset() {
   if (c.cost.empty()) return;  // no scan solved with plane matches: nothing to say
   constexpr std::int64_t kMinScans = 30;
   constexpr double kNoteLag = 0.008;  // [s] smaller offsets are not noted
-  char buf[512];
+  char buf[768];
   if (c.scans < kMinScans) {
     std::snprintf(buf, sizeof buf,
                   "LiDAR time offset check: too few scans with motion and plane matches to tell (%lld)",
@@ -435,9 +435,10 @@ void Estimator::Impl::conclude_lidar_time_offset() {
                   "fits the gyro best with their times shifted by that much (residual RMS %.3f m, %.3f as "
                   "stamped; %lld scans; the map built on the way carries part of an offset, so it may be up to "
                   "a third more); check the LiDAR's time stamping (driver stamping on arrival, clock sync, the "
-                  "point time field)",
+                  "point time field), or set the calibration's lidar_time_offset_s to %.3f and run again to "
+                  "see what is left",
                   1e3 * std::abs(lag), lag < 0 ? "late" : "early", edge ? " or more (the search ends there)" : "",
-                  rms_best, rms_zero, static_cast<long long>(c.scans));
+                  rms_best, rms_zero, static_cast<long long>(c.scans), calib.lidar_time_offset_s - lag);
   } else {
     std::snprintf(buf, sizeof buf,
                   "LiDAR time offset check: the scans fit the stamps (best shift %+.1f ms, residual RMS %.4f m, "

@@ -23,7 +23,7 @@ configure_file(${CMAKE_CURRENT_BINARY_DIR}/scene_presets.cpp.tmp
                ${CMAKE_CURRENT_BINARY_DIR}/scene_presets.cpp COPYONLY)
 
 trail_add_library(trail_sensors
-  SOURCES scene.cpp scene_io.cpp trajectory.cpp simulator.cpp dataset.cpp
+  SOURCES types.cpp scene.cpp scene_io.cpp trajectory.cpp simulator.cpp dataset.cpp
           ${CMAKE_CURRENT_BINARY_DIR}/scene_presets.cpp
   DEPS Eigen3::Eigen
   PRIVATE_DEPS yaml-cpp)

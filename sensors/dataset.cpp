@@ -136,6 +136,7 @@ bool write_meta(const std::string& path, const DatasetMeta& m, std::string* erro
        ", radar_hz: " + fmt("%.17g", c.radar_rate_hz) + ", gt_hz: " + fmt("%.17g", m.gt_rate_hz) + "}\n";
   s += "radar_frame_ms: " + fmt("%.17g", c.radar_frame_ms) + "\n";
   if (c.radar_time_offset_s != 0.0) s += "radar_time_offset_s: " + fmt("%.17g", c.radar_time_offset_s) + "\n";
+  if (c.lidar_time_offset_s != 0.0) s += "lidar_time_offset_s: " + fmt("%.17g", c.lidar_time_offset_s) + "\n";
   s += "extrinsics:\n  T_I_L: " + transform_yaml(c.T_I_L) + "\n  T_I_R: " + transform_yaml(c.T_I_R) + "\n";
   s += "noise:\n";
   s += "  gyro_noise: " + fmt("%.17g", c.imu_noise.gyro_noise) + "      # rad/s/sqrt(Hz)\n";
@@ -208,8 +209,7 @@ bool read_meta(const std::string& path, DatasetMeta* m, std::string* error) {
     num(rates, "gt_hz", &out.gt_rate_hz, false);
     num(root, "radar_frame_ms", &c.radar_frame_ms, true);
     num(root, "radar_time_offset_s", &c.radar_time_offset_s, false);
-    if (!(std::abs(c.radar_time_offset_s) < 10.0))
-      throw std::runtime_error("'radar_time_offset_s' must be finite and under 10 s in magnitude");
+    num(root, "lidar_time_offset_s", &c.lidar_time_offset_s, false);
     const YAML::Node ex = root["extrinsics"];
     if (!ex) throw std::runtime_error("missing key 'extrinsics'");
     transform(ex, "T_I_L", &c.T_I_L);
@@ -234,8 +234,8 @@ bool read_meta(const std::string& path, DatasetMeta* m, std::string* error) {
       e << YAML::Flow << root["simulation"];
       out.simulation_yaml = e.c_str();
     }
-    if (!(c.gravity > 0 && c.imu_rate_hz > 0 && c.lidar_rate_hz > 0 && c.radar_rate_hz > 0))
-      throw std::runtime_error("gravity and rates must be > 0");
+    std::string why;
+    if (!c.is_valid(&why)) throw std::runtime_error(why);
     *m = out;
     return true;
   } catch (const YAML::Exception& e) {
@@ -556,6 +556,12 @@ bool DatasetReader::read_scan(std::int64_t index, LidarScan* scan, std::string* 
     return fail(error, dir_ + ": scan index " + std::to_string(index) + " out of range");
   if (!read_lidar_ply(lidar_scan_path(dir_, index), scan, error)) return false;
   if (scan->id < 0) scan->id = index;
+  // Stamps late by the calibration's offset: the scan on the IMU's clock.
+  if (const double dt = meta_.calibration.lidar_time_offset_s; dt != 0.0) {
+    scan->t_start -= dt;
+    scan->t_end -= dt;
+    for (LidarPoint& p : scan->points) p.t -= dt;
+  }
   return true;
 }
 

@@ -4,6 +4,7 @@
 //   meta.yaml        sequence, gravity, rates {imu_hz, lidar_hz, radar_hz, gt_hz},
 //                    radar_frame_ms, [radar_time_offset_s: the radar's stamps run late by
 //                    this; the reader subtracts it from radar.csv's times; default 0],
+//                    [lidar_time_offset_s: the same for the scans' spans and point times],
 //                    extrinsics {T_I_L: {q_xyzw, t}, T_I_R: {q_xyzw, t}},
 //                    noise {gyro_noise, accel_noise, gyro_bias_rw, accel_bias_rw,
 //                    doppler_sigma, lidar_range_sigma}, num_scans, optional simulation {..}

@@ -72,9 +72,19 @@ struct Calibration {
   /// (a program feeding it applies the offset itself); its radar time offset check measures
   /// what is left (README "Input checks").
   double radar_time_offset_s = 0.0;
+  /// [s] the LiDAR's stamps (scan span and point times) run late by this against the IMU;
+  /// the readers subtract it, as for the radar. The estimator takes LidarScan times as given;
+  /// its LiDAR time offset check measures what is left.
+  double lidar_time_offset_s = 0.0;
   ImuNoise imu_noise;
   double doppler_sigma = 0.05;  ///< [m/s]
   double lidar_range_sigma = 0.02;  ///< [m]
+
+  /// Gravity and rates > 0, radar_frame_ms >= 0, time offsets under 10 s, every noise
+  /// density > 0, extrinsics finite with rotations orthonormal (det +1); all finite. The
+  /// dataset and bag readers and the Estimator refuse a calibration that fails (why: the
+  /// field and the rule).
+  bool is_valid(std::string* why) const;
 };
 
 }  // namespace trail::sensors

@@ -161,6 +161,7 @@ void parse(const YAML::Node& root, BagConfig* c) {
       {"gravity", num_into(&k.gravity, "gravity")},
       {"radar_frame_ms", num_into(&k.radar_frame_ms, "radar_frame_ms")},
       {"radar_time_offset_s", num_into(&k.radar_time_offset_s, "radar_time_offset_s")},
+      {"lidar_time_offset_s", num_into(&k.lidar_time_offset_s, "lidar_time_offset_s")},
       {"rates", [&](const YAML::Node& n) { walk(n, "calibration.rates", rates_h); }},
       {"extrinsics", [&](const YAML::Node& n) { walk(n, "calibration.extrinsics", extr_h); }},
       {"noise", [&](const YAML::Node& n) { walk(n, "calibration.noise", noise_h); }}};
@@ -274,16 +275,8 @@ bool BagConfig::is_valid(std::string* why) const {
                std::string(to_string(lidar.time_layout)));
   if (!(lidar.scan_period_s >= 0)) return bad("lidar.scan_period_s must be >= 0");
   if (!(lidar.min_range_m >= 0)) return bad("lidar.min_range_m must be >= 0");
-  const Calibration& k = calibration;
-  if (!(k.gravity > 0 && k.imu_rate_hz > 0 && k.lidar_rate_hz > 0 && k.radar_rate_hz > 0))
-    return bad("calibration: gravity and rates must be > 0");
-  if (!(k.radar_frame_ms >= 0)) return bad("calibration.radar_frame_ms must be >= 0");
-  if (!(std::abs(k.radar_time_offset_s) < 10.0))
-    return bad("calibration.radar_time_offset_s must be finite and under 10 s in magnitude");
-  const ImuNoise& n = k.imu_noise;
-  if (!(n.gyro_noise > 0 && n.accel_noise > 0 && n.gyro_bias_rw > 0 && n.accel_bias_rw > 0 &&
-        k.doppler_sigma > 0 && k.lidar_range_sigma > 0))
-    return bad("calibration.noise: every sigma must be > 0");
+  std::string calib_why;
+  if (!calibration.is_valid(&calib_why)) return bad("calibration: " + calib_why);
   return true;
 }
 

@@ -16,6 +16,7 @@
 //     lidar: {time_layout: ouster, scan_period_s: 0, min_range_m: 0.05,   # or relative_s, absolute_s, absolute_ns, none
 //             fields: {x: x, y: y, z: z, intensity: intensity, time: t}}
 //     calibration: {gravity, rates: {imu_hz, lidar_hz, radar_hz}, radar_frame_ms, radar_time_offset_s,
+//                   lidar_time_offset_s,
 //                   extrinsics: {T_I_L: {q_xyzw, t}, T_I_R: {q_xyzw, t}},
 //                   noise: {gyro_noise, accel_noise, gyro_bias_rw, accel_bias_rw,
 //                           doppler_sigma, lidar_range_sigma}}

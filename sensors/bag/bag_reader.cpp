@@ -540,6 +540,11 @@ bool BagReader::read(const BagSink& sink, std::string* error,
         skip("lidar: no valid points");
         return true;
       }
+      if (const double dt = c.calibration.lidar_time_offset_s; dt != 0.0) {  // stamps late by dt
+        s.t_start -= dt;
+        s.t_end -= dt;
+        for (LidarPoint& p : s.points) p.t -= dt;
+      }
       if (!(s.t_end > last_scan)) {
         skip("lidar: time not increasing");
         return true;

@@ -14,7 +14,8 @@
 //
 // Times are the sensors' header stamps (never the recorder's bag time, which is another
 // clock). A radar frame's time is its header stamp — or, when the driver publishes zero
-// stamps, its trigger message's stamp — plus radar_frame_ms / 2, minus radar_time_offset_s. Triggers are matched in bag
+// stamps, its trigger message's stamp — plus radar_frame_ms / 2, minus radar_time_offset_s; a scan's
+// span and point times are minus lidar_time_offset_s. Triggers are matched in bag
 // order (first in, first out; see TriggerMatch). Data problems are results, not crashes:
 // malformed or truncated message bytes and configuration mismatches stop the read with an
 // error naming the file, topic and message; non-finite values, zero stamps, time going

@@ -8,7 +8,9 @@ DatasetMeta dataset_meta(const BagReader& reader) {
   DatasetMeta m;
   m.sequence = reader.sequence();
   m.calibration = reader.config().calibration;
-  m.calibration.radar_time_offset_s = 0.0;  // the frame times written already have it applied
+  // The times written already have the offsets applied.
+  m.calibration.radar_time_offset_s = 0.0;
+  m.calibration.lidar_time_offset_s = 0.0;
   return m;
 }
 

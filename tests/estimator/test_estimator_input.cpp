@@ -31,6 +31,37 @@ TEST_CASE("estimator: invalid options are rejected at construction with the fiel
   }
 }
 
+TEST_CASE("estimator: a calibration it cannot use is rejected at construction with the field name",
+          "[estimator]") {
+  // A zero noise density would be an infinite weight; a reflection is no rotation.
+  std::string why;
+  CHECK(sensors::Calibration{}.is_valid(&why));
+  auto rejects = [](const sensors::Calibration& c, const std::string& field) {
+    try {
+      estimator::Estimator e(estimator::Options{}, c);
+      FAIL("expected std::invalid_argument for " << field);
+    } catch (const std::invalid_argument& ex) {
+      INFO(ex.what());
+      CHECK(std::string(ex.what()).find(field) != std::string::npos);
+    }
+  };
+  sensors::Calibration c;
+  c.imu_noise.gyro_bias_rw = 0.0;
+  rejects(c, "gyro_bias_rw");
+  c = {};
+  c.lidar_range_sigma = std::numeric_limits<double>::quiet_NaN();
+  rejects(c, "lidar_range_sigma");
+  c = {};
+  c.T_I_L.R = Eigen::Vector3d(1, 1, -1).asDiagonal();
+  rejects(c, "T_I_L");
+  c = {};
+  c.lidar_time_offset_s = 12.0;
+  rejects(c, "lidar_time_offset_s");
+  c = {};
+  c.radar_rate_hz = 0.0;
+  rejects(c, "radar_hz");
+}
+
 TEST_CASE("estimator: non-finite and out-of-order input is rejected with a message",
           "[estimator]") {
   estimator::Estimator est(estimator::Options{}, sensors::Calibration{});

@@ -140,6 +140,64 @@ TEST_CASE("meta.yaml's radar_time_offset_s is read back and taken off the radar 
   fs::remove_all("ds_radar_offset");
 }
 
+TEST_CASE("meta.yaml's lidar_time_offset_s is read back and taken off the scans' times", "[dataset]") {
+  Calibration calib;
+  make_dataset("ds_lidar_offset", &calib);
+  DatasetReader plain;
+  std::string err;
+  REQUIRE(plain.open("ds_lidar_offset", &err));
+  CHECK(plain.meta().calibration.lidar_time_offset_s == 0.0);
+  CHECK_FALSE(contains(slurp("ds_lidar_offset/meta.yaml"), "lidar_time_offset_s"));  // written only when set
+  REQUIRE(plain.num_scans() > 0);
+  LidarScan a, b;
+  REQUIRE(plain.read_scan(0, &a, &err));
+  REQUIRE(!a.points.empty());
+  // The same data with the LiDAR's stamps declared 30 ms late.
+  DatasetMeta m = plain.meta();
+  m.calibration.lidar_time_offset_s = 0.03;
+  REQUIRE(write_meta("ds_lidar_offset/meta.yaml", m, &err));
+  DatasetReader late;
+  REQUIRE(late.open("ds_lidar_offset", &err));
+  CHECK(late.meta().calibration.lidar_time_offset_s == 0.03);
+  REQUIRE(late.read_scan(0, &b, &err));
+  REQUIRE(b.points.size() == a.points.size());
+  CHECK(b.t_start == Approx(a.t_start - 0.03).margin(1e-12).epsilon(0));
+  CHECK(b.t_end == Approx(a.t_end - 0.03).margin(1e-12).epsilon(0));
+  for (std::size_t i = 0; i < a.points.size(); ++i) REQUIRE(b.points[i].t == Approx(a.points[i].t - 0.03).margin(1e-12).epsilon(0));
+  CHECK(late.imu().front().t == plain.imu().front().t);  // the other streams as stored
+  CHECK(late.radar().front().t == plain.radar().front().t);
+  fs::remove_all("ds_lidar_offset");
+}
+
+TEST_CASE("meta.yaml with a calibration the estimator cannot use is refused, naming the field", "[dataset]") {
+  // A zero noise density gives an infinite weight (a zero gyro_bias_rw failed every
+  // marginalisation of a run, with no word on why); an offset of NaN or a non-positive rate
+  // cannot be used either.
+  const std::vector<std::pair<std::string, std::string>> edits = {
+      {"  gyro_bias_rw:", "  gyro_bias_rw: 0"},
+      {"  doppler_sigma:", "  doppler_sigma: -0.05"},
+      {"radar_frame_ms:", "radar_frame_ms: -1"},
+      {"rates:", "rates: {imu_hz: 200, lidar_hz: 0, radar_hz: 10}"}};
+  const std::vector<std::string> named = {"gyro_bias_rw", "doppler_sigma", "radar_frame_ms", "lidar_hz"};
+  for (std::size_t e = 0; e < edits.size(); ++e) {
+    INFO(edits[e].second);
+    Calibration calib;
+    make_dataset("ds_bad_calib", &calib);
+    std::string text = slurp("ds_bad_calib/meta.yaml");
+    const std::size_t at = text.find(edits[e].first);
+    REQUIRE(at != std::string::npos);
+    text.replace(at, text.find('\n', at) - at, edits[e].second);
+    put("ds_bad_calib/meta.yaml", text);
+    DatasetReader r;
+    std::string err;
+    CHECK_FALSE(r.open("ds_bad_calib", &err));
+    INFO(err);
+    CHECK(contains(err, "meta.yaml"));
+    CHECK(contains(err, named[e]));
+    fs::remove_all("ds_bad_calib");
+  }
+}
+
 TEST_CASE("TUM round trip", "[dataset]") {
   std::vector<StampedPose> poses(3);
   for (int i = 0; i < 3; ++i) {

@@ -242,6 +242,17 @@ TEST_CASE("LiDAR per-point time layouts: Ouster offsets, Velodyne seconds either
       CHECK(s.t_end == Approx(base + 0.1).margin(1e-6).epsilon(0));  // 1 / lidar_rate_hz (10 Hz)
       CHECK(r.stats().lidar_drops.too_close == 1);
       CHECK(r.stats().lidar_drops.non_finite == 1);
+      // Stamps declared 25 ms late: the span and every point 25 ms earlier.
+      BagConfig late = c;
+      late.calibration.lidar_time_offset_s = 0.025;
+      BagReader r_late;
+      const std::vector<LidarScan> late_scans = read_scans(&r_late, path, late);
+      REQUIRE(late_scans.size() == 1);
+      REQUIRE(late_scans[0].points.size() == s.points.size());
+      for (std::size_t i = 0; i < s.points.size(); ++i)
+        CHECK(late_scans[0].points[i].t == Approx(s.points[i].t - 0.025).margin(1e-9).epsilon(0));
+      CHECK(late_scans[0].t_start == Approx(s.t_start - 0.025).margin(1e-9).epsilon(0));
+      CHECK(late_scans[0].t_end == Approx(s.t_end - 0.025).margin(1e-9).epsilon(0));
     }
   }
 }
