@@ -283,6 +283,11 @@ struct Estimator::Impl {
     std::vector<Eigen::Matrix<double, 6, 1>> lag_b;
     std::vector<double> lag_cost;
     std::int64_t scans = 0, points = 0;
+    /// Scans before the first with motion (the standstill): their capped residual^2 as
+    /// stamped, the reference a moving scan's fit is judged against.
+    double still_cost = 0.0;
+    std::int64_t still_scans = 0;
+    bool moved = false;
     bool done = false;
   } lidar_time_check;
   static constexpr double kLidarLagRange = 0.15;  ///< [s] shifts searched, either way

@@ -316,10 +316,13 @@ bool Estimator::Impl::lidar_time_costs(const LidarTimeCheck::Scan& scan) {
   if (c.tab_t.empty() || c.tab_t.front() > t_lo || c.gyro.back().first < t_hi) return false;
   for (std::size_t i = 1; i < c.tab_t.size(); ++i)
     if (c.tab_t[i] - c.tab_t[i - 1] > opt.imu_gap_s) return false;
-  // Without rotation every lag fits alike: such a scan tells nothing (and would only
-  // flatten the sum).
+  // Without rotation every lag fits alike: such a scan tells nothing of timing (and would
+  // only flatten the sum). Before the first motion it is the standstill's reference fit:
+  // there any extrinsic and any timing fit, the map being seen from the same pose.
   constexpr double kMinRate = 0.05;  // [rad/s]
-  if (max_rate < kMinRate) return false;
+  const bool still = max_rate < kMinRate;
+  if (!still) c.moved = true;
+  if (still && c.moved) return false;
   auto rot_at = [&](double t, std::size_t* i) {
     while (*i + 1 < c.tab_t.size() && c.tab_t[*i + 1] <= t) ++*i;
     return Matrix3d(c.tab_R[*i] * trail::so3::Exp(c.tab_w[*i] * (t - c.tab_t[*i])));
@@ -359,13 +362,14 @@ bool Estimator::Impl::lidar_time_costs(const LidarTimeCheck::Scan& scan) {
   c.lag_b.assign(std::size_t(lags), Eigen::Matrix<double, 6, 1>::Zero());
   c.lag_cost.assign(std::size_t(lags), 0.0);
   const std::size_t n = scan.points.size();
+  const int k_lo = still ? lags / 2 : 0, k_hi = still ? lags / 2 : lags - 1;  // a still scan: as stamped
   for (const auto& q : scan.points) {
     const Vector3d p_q = traj->pos.position(q.t);
     int i;
     double f;
     grid_at(q.t, &i, &f);
-    Vector3d y_prev = c.grid_R[std::size_t(i)] * q.x_I;
-    for (int k = 0; k < lags; ++k) {
+    Vector3d y_prev = c.grid_R[std::size_t(i + k_lo)] * q.x_I;
+    for (int k = k_lo; k <= k_hi; ++k) {
       const Vector3d y_next = c.grid_R[std::size_t(i + k + 1)] * q.x_I;
       const Vector3d x = c.lag_M[std::size_t(k)] * ((1.0 - f) * y_prev + f * y_next) + p_q;
       y_prev = y_next;
@@ -381,13 +385,19 @@ bool Estimator::Impl::lidar_time_costs(const LidarTimeCheck::Scan& scan) {
       c.lag_cost[std::size_t(k)] += r * r;
     }
   }
-  for (int k = 0; k < lags; ++k) {
+  for (int k = k_lo; k <= k_hi; ++k) {
     Eigen::Matrix<double, 6, 6>& H = c.lag_H[std::size_t(k)];
     const Eigen::Matrix<double, 6, 1>& b = c.lag_b[std::size_t(k)];
     // Directions the planes leave free (a tunnel's axis) get no step.
     H.diagonal().array() += 1e-6 * (1.0 + H.trace());
     const double reduction = b.dot(H.ldlt().solve(b));
-    c.cost[std::size_t(k)] += std::max(0.0, c.lag_cost[std::size_t(k)] - reduction) / double(n);
+    const double cost = std::max(0.0, c.lag_cost[std::size_t(k)] - reduction) / double(n);
+    if (still) {
+      c.still_cost += cost;
+      ++c.still_scans;
+      return false;
+    }
+    c.cost[std::size_t(k)] += cost;
   }
   c.points += std::int64_t(n);
   return true;
@@ -446,6 +456,29 @@ void Estimator::Impl::conclude_lidar_time_offset() {
                   1e3 * lag, rms_best, rms_zero, static_cast<long long>(c.scans));
   }
   notes.push_back(buf);
+  // Moving scans that fit far worse than the standstill's, even at their best shift, and
+  // worse than the range noise: the LiDAR is turned or placed otherwise than T_I_L says (a
+  // turn of 90 deg or more, which the tilt check takes for level surfaces, or any yaw), or
+  // its times are off beyond the search. Measured (20 s, 20k-point scans): right calibration
+  // 0.7-1.2x the standstill's RMS (open_field 1.7x at 0.0055 m, under the noise); T_I_L turned
+  // 90 or 180 deg about x or z 2.1-6.1x at 0.044-0.072 m; LiDAR 100 ms late 2.4-3.9x. Sparse
+  // scans fit the standstill coarsely too: at 2000 points a LiDAR upside down shows 1.8x
+  // (park, building; not noted). A heuristic: it names the symptom, not the cause.
+  constexpr std::int64_t kMinStill = 5;
+  constexpr double kFitRatioWarn = 2.0, kFitNoiseWarn = 1.5;
+  if (c.still_scans >= kMinStill) {
+    const double rms_still = std::sqrt(c.still_cost / double(c.still_scans));
+    if (rms_best > kFitRatioWarn * rms_still && rms_best > kFitNoiseWarn * calib.lidar_range_sigma) {
+      std::snprintf(buf, sizeof buf,
+                    "warning: moving, the scans fit their map %.1fx worse than at the standstill (residual RMS "
+                    "%.3f m at the best time shift, %.3f m still over %lld scans; the range noise is %.3f m): "
+                    "check T_I_L (a turn of 90 deg or more, a wrong yaw or lever arm) and the LiDAR's point "
+                    "times",
+                    rms_best / rms_still, rms_best, rms_still, static_cast<long long>(c.still_scans),
+                    calib.lidar_range_sigma);
+      notes.push_back(buf);
+    }
+  }
 }
 
 }  // namespace trail::estimator

@@ -322,3 +322,29 @@ TEST_CASE("input checks: LiDAR stamps late or early against the IMU are named", 
   INFO(ok_note);
   CHECK(std::abs(number_after(ok_note, "(best shift ")) < 3.0);
 }
+
+TEST_CASE("input checks: a LiDAR turned far from T_I_L is named by its moving fit", "[estimator]") {
+  // The estimator's T_I_L turned 180 deg about x (a LiDAR mounted upside down, which the
+  // tilt check takes for level floors and ceilings swapped) or 90 deg about z (a yaw the
+  // vertical cannot see): at standstill the scans still fit the map seen from the same
+  // pose, moving they fit it several times worse. The calibration as simulated does not.
+  // Full-density scans: at 2000 points the standstill's own fit is too coarse to tell.
+  auto run = [](const Eigen::Vector3d& axis, double deg) {
+    SimSpec s = spec("park", 14, 8.0, 20000);
+    s.calibration_edit = [axis, deg](sensors::Calibration& c) {
+      c.T_I_L.R = c.T_I_L.R * Eigen::AngleAxisd(deg * M_PI / 180.0, axis).toRotationMatrix();
+    };
+    return run_full(s);
+  };
+  auto shown_ratio = [](const std::string& note) { return number_after(note, "the scans fit their map "); };
+  const estimator::RunRecord flipped = run(Eigen::Vector3d::UnitX(), 180.0);
+  const estimator::RunRecord turned = run(Eigen::Vector3d::UnitZ(), 90.0);
+  const estimator::RunRecord ok = run(Eigen::Vector3d::UnitX(), 0.0);
+  const std::string n_flipped = note_with(flipped, "worse than at the standstill");
+  const std::string n_turned = note_with(turned, "worse than at the standstill");
+  INFO(n_flipped << "\n" << n_turned);
+  CHECK(shown_ratio(n_flipped) > 2.0);
+  CHECK(shown_ratio(n_turned) > 2.0);
+  CHECK(n_flipped.find("check T_I_L") != std::string::npos);
+  CHECK(notes_with(ok, "worse than at the standstill") == 0);
+}
