@@ -198,11 +198,13 @@ struct Estimator::Impl {
     std::vector<Vector3d> turn_L;
     int scans = 0;                 ///< scans looked at
     bool done = false;
+    bool ready() const { return !done && (int(turn_L.size()) >= kTiltScans || scans >= kTiltMaxScans); }
   } tilt_check;
   static constexpr int kTiltScans = 30;      ///< scans with level surfaces before the verdict
   static constexpr int kTiltMaxScans = 100;  ///< scans looked at before giving up
   static constexpr double kTiltWarn = 2.0 * M_PI / 180.0;  ///< a median tilt beyond this is noted [rad]
-  /// One diagnosed scan's normals (LiDAR frame at t_b, R_b = R_W_I(t_b)) into the check.
+  /// One diagnosed scan's normals (LiDAR frame at t_b, R_b = R_W_I(t_b)) into the check
+  /// (it may run on a worker: it writes no note; run_window concludes once ready()).
   void check_lidar_tilt(const std::vector<Vector3d>& normals_L, const Matrix3d& R_b);
   /// Writes the check's note (once; finish() calls it if the scans did not run out).
   void conclude_lidar_tilt();
@@ -282,7 +284,7 @@ struct Estimator::Impl {
     std::vector<Eigen::Matrix<double, 6, 6>> lag_H;
     std::vector<Eigen::Matrix<double, 6, 1>> lag_b;
     std::vector<double> lag_cost;
-    std::int64_t scans = 0, points = 0;
+    std::int64_t scans = 0;
     /// Scans before the first with motion (the standstill): their capped residual^2 as
     /// stamped, the reference a moving scan's fit is judged against.
     double still_cost = 0.0;

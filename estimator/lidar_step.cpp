@@ -187,7 +187,6 @@ void Estimator::Impl::check_lidar_tilt(const std::vector<Vector3d>& normals_L, c
     const double angle = std::atan2(axis.norm(), g.dot(up_L));
     c.turn_L.push_back(axis.norm() > 0.0 ? Vector3d(axis.normalized() * angle) : Vector3d::Zero());
   }
-  if (int(c.turn_L.size()) >= kTiltScans || c.scans >= kTiltMaxScans) conclude_lidar_tilt();
 }
 
 void Estimator::Impl::conclude_lidar_tilt() {
@@ -399,7 +398,6 @@ bool Estimator::Impl::lidar_time_costs(const LidarTimeCheck::Scan& scan) {
     }
     c.cost[std::size_t(k)] += cost;
   }
-  c.points += std::int64_t(n);
   return true;
 }
 

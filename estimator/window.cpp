@@ -505,6 +505,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     deg = diagnose_scan(base, t_a, t_b, &ms_rw_normals);
     diag.normals = int(deg.num_normals);
   });
+  if (tilt_check.ready()) conclude_lidar_tilt();
   diag.d = deg.d;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
   diag.sphericity = deg.sphericity;
