@@ -419,25 +419,18 @@ void Estimator::Impl::conclude_lidar_time_offset() {
     notes.push_back(buf);
     return;
   }
-  const std::vector<double>& J = c.cost;
-  const int lags = int(J.size()), zero = lags / 2;
-  const int best = int(std::min_element(J.begin(), J.end()) - J.begin());
-  const double worst = *std::max_element(J.begin(), J.end());
-  double lag = -kLidarLagRange + kLidarLagStep * best;
-  if (best > 0 && best < lags - 1) {
-    const double den = J[std::size_t(best - 1)] - 2.0 * J[std::size_t(best)] + J[std::size_t(best + 1)];
-    if (den > 0.0) lag += kLidarLagStep * 0.5 * (J[std::size_t(best - 1)] - J[std::size_t(best + 1)]) / den;
-  }
+  const LagMinimum m = lag_minimum(c.cost, -kLidarLagRange, kLidarLagStep);
+  const double lag = m.lag;
   const double n = double(c.scans);
-  const double rms_best = std::sqrt(J[std::size_t(best)] / n), rms_zero = std::sqrt(J[std::size_t(zero)] / n);
-  if (!(worst > 1.2 * J[std::size_t(best)])) {
+  const double rms_best = std::sqrt(m.best_cost / n), rms_zero = std::sqrt(m.zero_cost / n);
+  if (!(m.worst_cost > 1.2 * m.best_cost)) {
     std::snprintf(buf, sizeof buf,
                   "LiDAR time offset check undecided: the scans fit every shift within +-%.0f ms about equally "
                   "(too little rotation?)",
                   1e3 * kLidarLagRange);
-  } else if (std::abs(lag) >= kNoteLag && J[std::size_t(zero)] > 1.1 * J[std::size_t(best)]) {
+  } else if (std::abs(lag) >= kNoteLag && m.zero_cost > 1.1 * m.best_cost) {
     // The points want earlier times (lag < 0): their stamps are late.
-    const bool edge = best == 0 || best == lags - 1;
+    const bool edge = m.at_edge;
     std::snprintf(buf, sizeof buf,
                   "warning: LiDAR point times look %.0f ms %s against the IMU%s: the scans' motion distortion "
                   "fits the gyro best with their times shifted by that much (residual RMS %.3f m, %.3f as "

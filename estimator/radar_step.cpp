@@ -192,25 +192,18 @@ void Estimator::Impl::conclude_time_offset() {
     notes.push_back(buf);
     return;
   }
-  const std::vector<double>& J = c.cost;
-  const int lags = int(J.size()), zero = lags / 2;
-  const int best = int(std::min_element(J.begin(), J.end()) - J.begin());
-  const double worst = *std::max_element(J.begin(), J.end());
-  // Sub-grid: the parabola through the best lag and its neighbours.
-  double lag = kTimeLagRange - kTimeLagStep * best;
-  if (best > 0 && best < lags - 1) {
-    const double den = J[std::size_t(best - 1)] - 2.0 * J[std::size_t(best)] + J[std::size_t(best + 1)];
-    if (den > 0.0) lag -= kTimeLagStep * 0.5 * (J[std::size_t(best - 1)] - J[std::size_t(best + 1)]) / den;
-  }
+  // Lag k is kTimeLagRange - k kTimeLagStep; sub-grid by the parabola through the best.
+  const LagMinimum m = lag_minimum(c.cost, kTimeLagRange, -kTimeLagStep);
+  const double lag = m.lag;
   const double n = double(c.detections);
-  const double rms_best = std::sqrt(J[std::size_t(best)] / n), rms_zero = std::sqrt(J[std::size_t(zero)] / n);
-  if (!(worst > 1.2 * J[std::size_t(best)])) {
+  const double rms_best = std::sqrt(m.best_cost / n), rms_zero = std::sqrt(m.zero_cost / n);
+  if (!(m.worst_cost > 1.2 * m.best_cost)) {
     std::snprintf(buf, sizeof buf,
                   "radar time offset check undecided: the Doppler fits every shift within +-%.0f ms about "
                   "equally (too little motion?)",
                   1e3 * kTimeLagRange);
-  } else if (std::abs(lag) >= kNoteLag && J[std::size_t(zero)] > 1.1 * J[std::size_t(best)]) {
-    const bool edge = best == 0 || best == lags - 1;
+  } else if (std::abs(lag) >= kNoteLag && m.zero_cost > 1.1 * m.best_cost) {
+    const bool edge = m.at_edge;
     std::snprintf(buf, sizeof buf,
                   "warning: radar stamps look %.0f ms %s against the IMU%s: the Doppler fits best with the frame "
                   "times shifted by that much (residual RMS %.3f m/s, %.3f as stamped; %lld detections in %lld "

@@ -48,6 +48,24 @@ double doppler_detection_weight(const WindowWeights& w, const Options& o, int de
          (o.doppler_sigma * o.doppler_sigma + std::max(1, detections_in_frame) * sv2);
 }
 
+LagMinimum lag_minimum(const std::vector<double>& J, double lag0, double step) {
+  LagMinimum m;
+  if (J.empty()) return m;
+  const int lags = int(J.size());
+  m.best = int(std::min_element(J.begin(), J.end()) - J.begin());
+  m.at_edge = m.best == 0 || m.best == lags - 1;
+  m.best_cost = J[std::size_t(m.best)];
+  m.zero_cost = J[std::size_t(lags / 2)];
+  m.worst_cost = *std::max_element(J.begin(), J.end());
+  m.lag = lag0 + step * m.best;
+  if (!m.at_edge) {
+    const double jm = J[std::size_t(m.best - 1)], jp = J[std::size_t(m.best + 1)];
+    const double den = jm - 2.0 * m.best_cost + jp;
+    if (den > 0.0) m.lag += step * 0.5 * (jm - jp) / den;
+  }
+  return m;
+}
+
 void prepend_message(std::string* message, const std::string& text) {
   *message = message->empty() ? text : text + "; " + *message;
 }

@@ -32,6 +32,16 @@ double doppler_detection_weight(const WindowWeights& w, const Options& o, int de
 /// Prepends `text` to a diagnostics message ("text; old" or just "text").
 void prepend_message(std::string* message, const std::string& text);
 
+/// The minimum of a time-offset check's cost over a symmetric lag grid, lag_k = lag0 + step
+/// k (step may be negative), k = 0 .. J.size() - 1, the middle entry being lag 0.
+struct LagMinimum {
+  int best = 0;             ///< index of the least cost
+  double lag = 0.0;         ///< [s] the parabola's vertex through best and its neighbours
+  bool at_edge = false;     ///< best is the first or last lag (the offset may lie beyond)
+  double best_cost = 0.0, zero_cost = 0.0, worst_cost = 0.0;  ///< J[best], J[middle], max J
+};
+LagMinimum lag_minimum(const std::vector<double>& J, double lag0, double step);
+
 /// IMU statistics over [t_from, t_to) for standstill detection.
 struct StillStats {
   bool covered = false;  ///< IMU samples span the whole interval

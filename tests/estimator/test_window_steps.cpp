@@ -139,3 +139,30 @@ TEST_CASE("window steps: the per-frame Doppler floor saturates a frame's total w
   CHECK_FALSE(o.is_valid(&why));
   CHECK(why.find("doppler_frame_sigma_mps") != std::string::npos);
 }
+
+TEST_CASE("window steps: a time offset check's lag minimum is the parabola's vertex on either grid direction",
+          "[estimator]") {
+  // J(lag) = (lag - 0.0123)^2 + 1 sampled on 5 ms over +-0.05 s: the vertex is exact for a
+  // parabola, whichever way the grid runs; the middle sample is lag 0.
+  auto sample = [](double lag0, double step) {
+    std::vector<double> J;
+    for (int k = 0; k < 21; ++k) J.push_back(std::pow(lag0 + step * k - 0.0123, 2) + 1.0);
+    return J;
+  };
+  for (const double sgn : {1.0, -1.0}) {
+    const std::vector<double> J = sample(-0.05 * sgn, 0.005 * sgn);
+    const estimator::LagMinimum m = estimator::lag_minimum(J, -0.05 * sgn, 0.005 * sgn);
+    CHECK(m.lag == Approx(0.0123).margin(1e-12));
+    CHECK_FALSE(m.at_edge);
+    CHECK(m.best_cost == J[std::size_t(m.best)]);
+    CHECK(m.zero_cost == Approx(1.0 + 0.0123 * 0.0123).margin(1e-15));
+    CHECK(m.worst_cost == Approx(std::pow(0.05 + 0.0123, 2) + 1.0).margin(1e-15));
+  }
+  // The least cost at the grid's end: that lag, flagged (the offset may lie beyond).
+  std::vector<double> J(21);
+  for (int k = 0; k < 21; ++k) J[std::size_t(k)] = 21.0 - k;
+  const estimator::LagMinimum e = estimator::lag_minimum(J, -0.05, 0.005);
+  CHECK(e.at_edge);
+  CHECK(e.best == 20);
+  CHECK(e.lag == Approx(0.05).margin(1e-12));
+}
