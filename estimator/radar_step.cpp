@@ -43,11 +43,18 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
     if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
       const bool votes_void = turned > kRadarVotesVoidAngle;
       radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
-      char buf[320];
+      // With the LiDAR in use the estimated velocity follows its map, so the angle is the
+      // radar's against the LiDAR's: a wrong T_I_L yaw shows here too (measured, building:
+      // T_I_L turned 20 deg about z reads 14 deg).
+      const bool lidar_used = opt.mode != Mode::kRio;
+      char buf[480];
       std::snprintf(buf, sizeof buf,
                     "warning: the radar's ego-velocity points %.0f deg away from the estimated velocity (median "
-                    "over %zu moving frames): check the rotation of T_I_R (radar -> IMU)%s",
+                    "over %zu moving frames): check the rotation of T_I_R (radar -> IMU)%s%s",
                     turned * 180.0 / M_PI, sign_angle.size(),
+                    lidar_used ? ", or of T_I_L (LiDAR -> IMU): the estimated velocity follows the LiDAR's map, "
+                                 "so this compares the two"
+                               : "",
                     votes_void ? "; the Doppler sign and scale cannot be checked against it" : "");
       notes.push_back(buf);
       if (votes_void) return;

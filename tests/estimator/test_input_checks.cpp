@@ -246,6 +246,17 @@ TEST_CASE("input checks: a wrong radar rotation is named by the sign check's fra
   CHECK(notes_with(r25, "radar Doppler sign agrees") == 1);
   CHECK(notes_with(ok, "ego-velocity points") == 0);
   CHECK(notes_with(ok, "radar Doppler sign agrees") == 1);
+  // The estimated velocity follows the LiDAR: a LiDAR turned about z reads the same way, and
+  // the note names both extrinsics.
+  CHECK(n25.find("or of T_I_L") != std::string::npos);
+  SimSpec s = spec("building", 13, 9.0, 2000);
+  s.calibration_edit = [](sensors::Calibration& c) {
+    c.T_I_L.R = c.T_I_L.R * Eigen::AngleAxisd(25.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  };
+  const std::string n_lidar = note_with(run_full(s), "ego-velocity points");
+  INFO(n_lidar);
+  CHECK(shown_deg(n_lidar) > 12.0);
+  CHECK(n_lidar.find("or of T_I_L") != std::string::npos);
 }
 
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
