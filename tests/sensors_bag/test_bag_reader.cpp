@@ -640,6 +640,26 @@ TEST_CASE("bag -> dataset directory reads back through DatasetReader", "[bag][co
   CHECK(s.t_start == Approx(kT0 + 0.8).margin(1e-6).epsilon(0));  // the header stamp
   CHECK(s.t_end == Approx(kT0 + 0.9).margin(1e-6).epsilon(0));
   CHECK(s.points.back().t == Approx(kT0 + 0.8 + 49 * 2e-3).margin(1e-6).epsilon(0));
+  // With the sensors' stamps declared late, the dataset carries the corrected times and
+  // offsets of 0 (reading it back must not subtract them twice).
+  BagConfig late = c;
+  late.calibration.lidar_time_offset_s = 0.02;
+  late.calibration.radar_time_offset_s = 0.03;
+  BagReader r_late;
+  REQUIRE_OK(r_late.open(path, late, &err));
+  fs::remove_all("bag_convert_late_ds");
+  REQUIRE_OK(convert_to_dataset(r_late, "bag_convert_late_ds", &err));
+  DatasetReader ds_late;
+  REQUIRE_OK(ds_late.open("bag_convert_late_ds", &err));
+  CHECK(ds_late.meta().calibration.lidar_time_offset_s == 0.0);
+  CHECK(ds_late.meta().calibration.radar_time_offset_s == 0.0);
+  LidarScan s_late;
+  REQUIRE_OK(ds_late.read_scan(8, &s_late, &err));
+  CHECK(s_late.t_start == Approx(s.t_start - 0.02).margin(1e-6).epsilon(0));
+  CHECK(s_late.points.back().t == Approx(s.points.back().t - 0.02).margin(1e-6).epsilon(0));
+  REQUIRE(ds_late.radar().size() == ds.radar().size());
+  CHECK(ds_late.radar().front().t == Approx(ds.radar().front().t - 0.03).margin(1e-6).epsilon(0));
+  fs::remove_all("bag_convert_late_ds");
 }
 
 TEST_CASE("bag config YAML: layouts set field names, explicit names win, typos are errors", "[bag][config]") {
