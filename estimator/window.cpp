@@ -560,7 +560,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   diag.ms_optimisation = ms_before_marg + diag.ms_marginalisation + (ms_pre_all - diag.ms_reweight) + ms_prep_extra;
 
   if (!first && ok && !dop.empty()) check_time_offset(dop, t_b);
-  if (!first && ok && matches > 0) check_lidar_time_offset(L, imu_w, t_a, t_b);
+  if (!first && ok && opt.mode != Mode::kRio) check_lidar_time_offset(L, imu_w, t_a, t_b);
   return finish_window(t_a, t_b, first, ok, gate_note, iw.gap_total_s, t_start, &diag);
 }
 
