@@ -449,7 +449,7 @@ void Estimator::Impl::conclude_lidar_time_offset() {
   notes.push_back(buf);
   // Moving scans that fit far worse than the standstill's, even at their best shift, and
   // worse than the range noise: the LiDAR is turned or placed otherwise than T_I_L says (a
-  // turn of 90 deg or more, which the tilt check takes for level surfaces, or any yaw), or
+  // turn of 90 deg or more, which the tilt check takes for level surfaces, or a large yaw), or
   // its times are off beyond the search. Measured (20 s, 20k-point scans): right calibration
   // 0.7-1.2x the standstill's RMS (open_field 1.7x at 0.0055 m, under the noise); T_I_L turned
   // 90 or 180 deg about x or z 2.1-6.1x at 0.044-0.072 m; LiDAR 100 ms late 2.4-3.9x. Sparse
