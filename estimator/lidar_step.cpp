@@ -423,12 +423,13 @@ void Estimator::Impl::conclude_lidar_time_offset() {
   const double lag = m.lag;
   const double n = double(c.scans);
   const double rms_best = std::sqrt(m.best_cost / n), rms_zero = std::sqrt(m.zero_cost / n);
-  if (!(m.worst_cost > 1.2 * m.best_cost)) {
+  const LagMinimum::Verdict verdict = m.verdict(kNoteLag);
+  if (verdict == LagMinimum::Verdict::kUndecided) {
     std::snprintf(buf, sizeof buf,
                   "LiDAR time offset check undecided: the scans fit every shift within +-%.0f ms about equally "
                   "(too little rotation?)",
                   1e3 * kLidarLagRange);
-  } else if (std::abs(lag) >= kNoteLag && m.zero_cost > 1.1 * m.best_cost) {
+  } else if (verdict == LagMinimum::Verdict::kOffset) {
     // The points want earlier times (lag < 0): their stamps are late.
     const bool edge = m.at_edge;
     std::snprintf(buf, sizeof buf,

@@ -204,12 +204,13 @@ void Estimator::Impl::conclude_time_offset() {
   const double lag = m.lag;
   const double n = double(c.detections);
   const double rms_best = std::sqrt(m.best_cost / n), rms_zero = std::sqrt(m.zero_cost / n);
-  if (!(m.worst_cost > 1.2 * m.best_cost)) {
+  const LagMinimum::Verdict verdict = m.verdict(kNoteLag);
+  if (verdict == LagMinimum::Verdict::kUndecided) {
     std::snprintf(buf, sizeof buf,
                   "radar time offset check undecided: the Doppler fits every shift within +-%.0f ms about "
                   "equally (too little motion?)",
                   1e3 * kTimeLagRange);
-  } else if (std::abs(lag) >= kNoteLag && m.zero_cost > 1.1 * m.best_cost) {
+  } else if (verdict == LagMinimum::Verdict::kOffset) {
     const bool edge = m.at_edge;
     std::snprintf(buf, sizeof buf,
                   "warning: radar stamps look %.0f ms %s against the IMU%s: the Doppler fits best with the frame "

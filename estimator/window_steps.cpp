@@ -66,6 +66,12 @@ LagMinimum lag_minimum(const std::vector<double>& J, double lag0, double step) {
   return m;
 }
 
+LagMinimum::Verdict LagMinimum::verdict(double note_lag) const {
+  if (!(worst_cost > 1.2 * best_cost)) return Verdict::kUndecided;
+  if (std::abs(lag) >= note_lag && zero_cost > 1.1 * best_cost) return Verdict::kOffset;
+  return Verdict::kFits;
+}
+
 void prepend_message(std::string* message, const std::string& text) {
   *message = message->empty() ? text : text + "; " + *message;
 }

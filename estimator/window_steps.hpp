@@ -39,6 +39,10 @@ struct LagMinimum {
   double lag = 0.0;         ///< [s] the parabola's vertex through best and its neighbours
   bool at_edge = false;     ///< best is the first or last lag (the offset may lie beyond)
   double best_cost = 0.0, zero_cost = 0.0, worst_cost = 0.0;  ///< J[best], J[middle], max J
+  /// kUndecided: no lag fits clearly (20 %) better than the worst; kOffset: the best lag is
+  /// at least note_lag [s] from zero and fits 10 % better than zero shift; kFits otherwise.
+  enum class Verdict { kUndecided, kOffset, kFits };
+  Verdict verdict(double note_lag) const;
 };
 LagMinimum lag_minimum(const std::vector<double>& J, double lag0, double step);
 

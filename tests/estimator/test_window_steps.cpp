@@ -165,4 +165,12 @@ TEST_CASE("window steps: a time offset check's lag minimum is the parabola's ver
   CHECK(e.at_edge);
   CHECK(e.best == 20);
   CHECK(e.lag == Approx(0.05).margin(1e-12));
+  // The verdicts: an offset of 20 ms is noted from 8 ms, not from 30; a flat curve decides nothing.
+  std::vector<double> Jo(21);
+  for (int k = 0; k < 21; ++k) Jo[std::size_t(k)] = 1e-4 + std::pow(-0.05 + 0.005 * k - 0.02, 2);
+  const estimator::LagMinimum o = estimator::lag_minimum(Jo, -0.05, 0.005);
+  CHECK(o.verdict(0.008) == estimator::LagMinimum::Verdict::kOffset);
+  CHECK(o.verdict(0.03) == estimator::LagMinimum::Verdict::kFits);
+  const estimator::LagMinimum flat = estimator::lag_minimum(std::vector<double>(21, 1.0), -0.05, 0.005);
+  CHECK(flat.verdict(0.008) == estimator::LagMinimum::Verdict::kUndecided);
 }
