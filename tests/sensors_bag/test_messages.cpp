@@ -214,6 +214,15 @@ TEST_CASE("Livox CustomMsg decodes from hand-written bytes in both encodings", "
     std::uint8_t refl, tag, line;
   };
   const P pts[2] = {{0, 1.5f, -2.0f, 0.25f, 10, 0x10, 1}, {1000, 3.0f, 4.0f, -1.0f, 200, 0, 3}};
+  auto put_point = [](std::vector<std::uint8_t>* v, const P& p) {  // the 19 packed bytes
+    put<std::uint32_t>(v, p.off);
+    put<float>(v, p.x);
+    put<float>(v, p.y);
+    put<float>(v, p.z);
+    v->push_back(p.refl);
+    v->push_back(p.tag);
+    v->push_back(p.line);
+  };
   std::vector<std::uint8_t> r1;
   put<std::uint32_t>(&r1, 9);  // seq
   put<std::uint32_t>(&r1, 3);
@@ -225,15 +234,7 @@ TEST_CASE("Livox CustomMsg decodes from hand-written bytes in both encodings", "
   r1.push_back(7);
   r1.insert(r1.end(), 3, 0);
   put<std::uint32_t>(&r1, 2);
-  for (const P& p : pts) {
-    put<std::uint32_t>(&r1, p.off);
-    put<float>(&r1, p.x);
-    put<float>(&r1, p.y);
-    put<float>(&r1, p.z);
-    r1.push_back(p.refl);
-    r1.push_back(p.tag);
-    r1.push_back(p.line);
-  }
+  for (const P& p : pts) put_point(&r1, p);
   std::vector<std::uint8_t> cdr = {0x00, 0x01, 0x00, 0x00};
   put<std::int32_t>(&cdr, 3);
   put<std::uint32_t>(&cdr, 4);
@@ -247,14 +248,7 @@ TEST_CASE("Livox CustomMsg decodes from hand-written bytes in both encodings", "
   cdr.insert(cdr.end(), 3, 0);
   put<std::uint32_t>(&cdr, 2);  // payload 32
   for (int i = 0; i < 2; ++i) {
-    const P& p = pts[i];
-    put<std::uint32_t>(&cdr, p.off);
-    put<float>(&cdr, p.x);
-    put<float>(&cdr, p.y);
-    put<float>(&cdr, p.z);
-    cdr.push_back(p.refl);
-    cdr.push_back(p.tag);
-    cdr.push_back(p.line);
+    put_point(&cdr, pts[i]);
     if (i == 0) cdr.push_back(0);  // the next offset_time aligns to 4
   }
   for (Encoding enc : {Encoding::kRos1, Encoding::kCdr}) {
