@@ -139,7 +139,10 @@ class Estimator {
   /// Per-iteration solver log (only filled when enable_profile(true)).
   void enable_profile(bool on);
   const std::vector<IterationRecord>& iteration_log() const;
-  /// Start-up notes and warnings, in order.
+  /// Start-up notes and the input checks' findings, in order, one line each: "warning: ..." a
+  /// likely problem in the input or the calibration (the text names what to check), "ok: ..."
+  /// a check that found nothing wrong, anything else information (e.g. a check that could not
+  /// decide, a start while moving).
   const std::vector<std::string>& notes() const;
 
  private:

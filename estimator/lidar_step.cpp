@@ -227,7 +227,7 @@ void Estimator::Impl::conclude_lidar_tilt() {
                   q.z(), q.w());
   } else {
     std::snprintf(buf, sizeof buf,
-                  "LiDAR tilt check: the level surfaces lie %.2f deg off the IMU's vertical (per-axis median "
+                  "ok: LiDAR tilt check: the level surfaces lie %.2f deg off the IMU's vertical (per-axis median "
                   "over %zu scans): T_I_L's roll and pitch fit",
                   tilt * kDeg, c.turn_L.size());
   }
@@ -443,7 +443,7 @@ void Estimator::Impl::conclude_lidar_time_offset() {
                   rms_best, rms_zero, static_cast<long long>(c.scans), calib.lidar_time_offset_s - lag);
   } else {
     std::snprintf(buf, sizeof buf,
-                  "LiDAR time offset check: the scans fit the stamps (best shift %+.1f ms, residual RMS %.4f m, "
+                  "ok: LiDAR time offset check: the scans fit the stamps (best shift %+.1f ms, residual RMS %.4f m, "
                   "%.4f as stamped; %lld scans)",
                   1e3 * lag, rms_best, rms_zero, static_cast<long long>(c.scans));
   }

@@ -67,7 +67,7 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
       notes.push_back("warning: radar Doppler sign disagrees with the IMU (" + counts +
                       " of the moving frames); check doppler_sign in the config");
     else if (n >= kVotes / 2 && counters.doppler_sign_agree * 4 > n * 3)
-      notes.push_back("radar Doppler sign agrees with the IMU (" + counts + ")");
+      notes.push_back("ok: radar Doppler sign agrees with the IMU (" + counts + ")");
     else
       notes.push_back("radar Doppler sign check undecided (" + counts + ")");
     // The same frames give the Doppler's scale, v_fit against the spline's velocity: a unit
@@ -222,7 +222,7 @@ void Estimator::Impl::conclude_time_offset() {
                   calib.radar_time_offset_s + lag);
   } else {
     std::snprintf(buf, sizeof buf,
-                  "radar time offset check: the Doppler fits the stamps (best shift %+.1f ms, residual RMS "
+                  "ok: radar time offset check: the Doppler fits the stamps (best shift %+.1f ms, residual RMS "
                   "%.3f m/s; %lld detections in %lld frames)",
                   1e3 * lag, rms_best, static_cast<long long>(c.detections), static_cast<long long>(c.frames));
   }

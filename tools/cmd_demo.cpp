@@ -28,7 +28,7 @@ struct DemoArgs {
   double duration = 0.0;
   int points = 0;
   std::vector<std::string> modes{"lio", "fixed", "full"};
-  bool no_plots = false, quiet = false, clean = false;
+  bool no_plots = false, quiet = false, clean = false, verbose = false;
 };
 
 int demo(const DemoArgs& a) {
@@ -121,8 +121,19 @@ int demo(const DemoArgs& a) {
                 static_cast<long long>(run.counters.scans_failed));
     summary << estimator::summary_json(run, 4) << (i + 1 < ptrs.size() ? ",\n" : "\n");
   }
+  // Every note but the passed checks ("ok: ...", several per mode), which are counted unless
+  // --verbose: each mode's summary.json lists them all.
+  std::size_t quiet_notes = 0;
   for (std::size_t i = 0; i < ptrs.size(); ++i)
-    for (const auto& n : runs[i].notes) std::cerr << "note (" << a.modes[i] << "): " << n << "\n";
+    for (const auto& n : runs[i].notes) {
+      if (n.rfind("ok: ", 0) != 0 || a.verbose)
+        std::cerr << "note (" << a.modes[i] << "): " << n << "\n";
+      else
+        ++quiet_notes;
+    }
+  if (quiet_notes > 0)
+    std::cerr << "demo: " << quiet_notes << " passed input checks not shown (--verbose prints them; each mode's "
+              << "summary.json lists them)\n";
   summary << "  ]\n}\n";
   summary.close();
   std::printf("path length %.1f m; outputs in %s\n", runs[0].metrics.path_length_m, a.out.c_str());
@@ -155,6 +166,7 @@ void add_demo_command(CLI::App& app) {
   cmd->add_flag("--clean", a->clean, "simulate without noise, biases, outliers and moving objects");
   cmd->add_flag("--no-plots", a->no_plots, "skip the PNG plots");
   cmd->add_flag("--quiet", a->quiet, "no progress bar");
+  cmd->add_flag("--verbose", a->verbose, "print every note, the passed input checks too");
   cmd->callback([a] {
     const int rc = demo(*a);
     if (rc != 0) std::exit(rc);

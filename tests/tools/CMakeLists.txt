@@ -15,6 +15,14 @@ else()
 endif()
 set_tests_properties(suite:bench_suite_quick PROPERTIES TIMEOUT ${trail_suite_smoke_timeout} LABELS "suite;smoke")
 
+# The demo's outputs and its printing of the notes (passed checks folded unless --verbose).
+add_test(NAME tools:demo_smoke
+  COMMAND ${CMAKE_COMMAND}
+    -DTRAIL_ODOM=$<TARGET_FILE:trail_odom>
+    -DOUT=${CMAKE_CURRENT_BINARY_DIR}/demo_smoke
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/demo_smoke.cmake)
+set_tests_properties(tools:demo_smoke PROPERTIES TIMEOUT 600 LABELS "smoke")
+
 # The config/*.yaml presets load through run's loaders (tools/run_support.cpp built in).
 trail_add_test(test_presets SOURCES test_presets.cpp ${PROJECT_SOURCE_DIR}/tools/run_support.cpp
                LIBS trail_estimator yaml-cpp $<TARGET_NAME_IF_EXISTS:trail_sensors_bag>)
