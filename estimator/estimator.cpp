@@ -330,6 +330,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   velocity_prior_ok = true;
   sign_t0 = sign_t = t0;
   sign_v_W.setZero();
+  sign_R_W = R0;
   if (!is_still) {
     sign_check_done = true;
     notes.push_back("radar Doppler sign not checked: the check needs a still start");
@@ -340,6 +341,9 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   }
   anchor_R0_ = R0;
   bias_init_g_ = bg;
+  bias_init_g_sigma_ = is_still ? still_gyro_bias_sigma(still, opt.gyro_bias_still_sigma_min,
+                                                        opt.gyro_bias_prior_sigma)
+                                : opt.gyro_bias_prior_sigma;
   return run_window(t0, t_b, scan, true, diag);
 }
 

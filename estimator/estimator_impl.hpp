@@ -143,10 +143,11 @@ struct Estimator::Impl {
   bool gamma_ceiling_warned = false;
   bool lidar_time_warned = false;  ///< note_lidar_point_times has written its note
   bool lidar_range_warned = false;  ///< note_lidar_point_ranges has written its note
-  // Its own strapdown velocity from the standstill (v = 0) on the window's IMU-propagated
-  // rotation: the estimate itself could follow a wrongly signed radar.
+  // Its own strapdown from the standstill (v = 0, the spline's rotation then, the gyro after):
+  // the estimate itself could follow a wrongly signed radar.
   double sign_t0 = 0.0, sign_t = 0.0;
   Vector3d sign_v_W = Vector3d::Zero();
+  Matrix3d sign_R_W = Matrix3d::Identity();
   /// Per decided sign-check frame, |v_fit . v| / |v|^2 with v the spline's radar velocity: the Doppler's scale.
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.
@@ -389,6 +390,7 @@ struct Estimator::Impl {
 
   Matrix3d anchor_R0_ = Matrix3d::Identity();  ///< R(t0) at start-up (yaw anchor)
   Vector3d bias_init_g_ = Vector3d::Zero();     ///< b_g from the still period
+  double bias_init_g_sigma_ = 0.01;              ///< [rad/s] its prior sigma (start_up)
 
   RunCounters counters;
   int pending_dropped_late = 0;

@@ -51,6 +51,7 @@ bool Options::is_valid(std::string* why) const {
     return fail(why, "doppler_los_sigma_az_rad", "must be in [0, 0.5) rad");
   TRAIL_REQUIRE_POSITIVE(lidar_huber_scale)
   TRAIL_REQUIRE_POSITIVE(gyro_bias_prior_sigma)
+  TRAIL_REQUIRE_POSITIVE(gyro_bias_still_sigma_min)
   TRAIL_REQUIRE_POSITIVE(accel_bias_prior_sigma)
   TRAIL_REQUIRE_POSITIVE(anchor_sigma)
   TRAIL_REQUIRE_POSITIVE(new_cp_sigma_pos_m)

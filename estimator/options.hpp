@@ -45,7 +45,13 @@ struct Options {
   double doppler_los_sigma_el_rad = 0.0;
   double doppler_los_sigma_az_rad = 0.0;
   double lidar_huber_scale = 2.0;    ///< Huber loss scale [LiDAR sigmas]
-  double gyro_bias_prior_sigma = 0.01;   ///< [rad/s] start-up prior on b_g
+  /// [rad/s] start-up prior on b_g when the start is not still (b_g starts at 0). A still
+  /// start measures b_g as the mean gyro and takes the standard error of that mean (the
+  /// still gyro's spread / sqrt(samples)), at least gyro_bias_still_sigma_min and at most
+  /// this: the still period fixes the yaw rate where nothing else in the window does (a
+  /// ground-only scan under a large gamma lets the Doppler's Coriolis term pull b_g).
+  double gyro_bias_prior_sigma = 0.01;
+  double gyro_bias_still_sigma_min = 1e-4;  ///< [rad/s] floor of the still start's b_g prior
   double accel_bias_prior_sigma = 0.1;   ///< [m/s^2] start-up prior on b_a
   double anchor_sigma = 1e-6;            ///< p(t0) and yaw(t0) anchors [m], [rad]
   double new_cp_sigma_pos_m = 1.0;    ///< weak prior of a new control point to its IMU value

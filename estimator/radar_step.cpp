@@ -6,13 +6,14 @@
 
 #include "estimator/estimator_impl.hpp"
 #include "spline/residuals.hpp"
+#include "spline/so3.hpp"
 
 namespace trail::estimator {
 
 using namespace detail;
 
 // Radar alone cannot tell the Doppler sign: flipping it flips the fitted ego-velocity. From
-// a still start an IMU strapdown velocity (v = 0 when motion begins, the IMU-propagated
+// a still start an IMU strapdown velocity (v = 0 when motion begins, the gyro-integrated
 // rotation, the current biases) runs beside the estimate for kHorizon seconds; once
 // |v_R| > 0.3 m/s each frame's RANSAC fit v_fit is compared with it: closer to v_imu means
 // the configured sign, closer to -v_imu the opposite. After kVotes decided frames the check
@@ -26,6 +27,7 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
   constexpr double kMinSpeed = 0.3;  // [m/s]
   constexpr double kHorizon = 10.0;  // [s] strapdown drift bound, from the onset of motion
   constexpr double kStillSpeed = 0.05;  // [m/s]
+  constexpr double kStillAcc = 0.3;     // [m/s^2] | |acc| - g | while still
   constexpr std::int64_t kVotes = 20;
   auto conclude = [&]() {
     sign_check_done = true;
@@ -87,10 +89,20 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
       }
     }
   };
-  // While the estimate stands still (Doppler ~ 0 whatever its sign, so the estimate is right)
-  // the strapdown restarts: the horizon counts from the onset of motion.
-  if (traj->pos.velocity(f.t).norm() < kStillSpeed) {
+  // The strapdown restarts while the platform stands still: the estimate stands still
+  // (Doppler ~ 0 whatever its sign, so the estimate is right) and so does the IMU since the
+  // last frame (a wrongly signed radar can drag a moving estimate through zero; a vehicle
+  // cruising straight reads still on the IMU alone). The horizon counts from the onset of
+  // motion.
+  bool imu_still = true;
+  for (const sensors::ImuSample* m : imu_w) {
+    if (m->t <= sign_t || m->t > f.t) continue;
+    imu_still = imu_still && (m->gyro - bg).norm() < opt.still_max_gyro_rads &&
+                std::abs(m->acc.norm() - g_W.norm()) < kStillAcc;
+  }
+  if (traj->pos.velocity(f.t).norm() < kStillSpeed && imu_still) {
     sign_v_W.setZero();
+    sign_R_W = traj->rot.rotation(f.t);
     sign_t0 = sign_t = f.t;
     return;
   }
@@ -98,18 +110,23 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
     conclude();
     return;
   }
+  // Its own rotation too, the gyro integrated at the IMU's rate from the spline's at the
+  // restart: the estimate's rotation follows a wrongly signed radar (the tunnel: the strapdown
+  // on it gained 5 m/s vertically in 1.6 s) and a 0.02 s spline cannot follow a legged gait.
   Vector3d gyro = Vector3d::Zero();
   for (const sensors::ImuSample* m : imu_w) {
     if (m->t > f.t) break;
     gyro = m->gyro;
     if (m->t <= sign_t) continue;
-    const Matrix3d R = traj->rot.rotation(m->t);
-    sign_v_W += (R * (m->acc - ba) + g_W) * (m->t - sign_t);
+    const double dt = m->t - sign_t;
+    const Vector3d w = m->gyro - bg;
+    const Matrix3d R_mid = sign_R_W * so3::Exp(0.5 * dt * w);
+    sign_v_W += (R_mid * (m->acc - ba) + g_W) * dt;
+    sign_R_W = sign_R_W * so3::Exp(dt * w);
     sign_t = m->t;
   }
-  const Matrix3d R_f = traj->rot.rotation(f.t);
   const Vector3d v_imu =
-      T_I_R.R.transpose() * (R_f.transpose() * sign_v_W + Vector3d(gyro - bg).cross(T_I_R.t));
+      T_I_R.R.transpose() * (sign_R_W.transpose() * sign_v_W + Vector3d(gyro - bg).cross(T_I_R.t));
   if (v_imu.norm() <= kMinSpeed || f.detections.size() < 5) return;
   frontend::EgoVelocityOptions eo;
   eo.inlier_threshold_mps = opt.ransac_threshold_mps;
@@ -190,6 +207,11 @@ void Estimator::Impl::conclude_time_offset() {
   c.done = true;
   c.pending = {};
   if (c.detections == 0) return;  // no radar used after start-up: nothing to say
+  if (doppler_sign_flipped_warned) {
+    // Wrongly signed Doppler fits no lag; its best one would name a meaningless offset.
+    notes.push_back("radar time offset check not concluded: the Doppler sign disagrees with the IMU (above)");
+    return;
+  }
   constexpr std::int64_t kMinDetections = 2000;
   constexpr double kNoteLag = 0.015;  // [s] smaller offsets are not noted
   char buf[480];

@@ -263,8 +263,9 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
                    solver::ResidualWeight(w.first ? w_anchor : 1e6));
     const Vector3d bg0 = w.first ? bias_init_g_ : bg;
     const Vector3d ba0 = w.first ? Vector3d::Zero() : ba;
+    const double sigma_bg0 = w.first ? bias_init_g_sigma_ : opt.gyro_bias_prior_sigma;
     P.add_residual(make_bias_prior_factor(&bg, bg0, &P.arena()), {id_bg},
-                   solver::ResidualWeight(1.0 / std::pow(opt.gyro_bias_prior_sigma, 2)));
+                   solver::ResidualWeight(1.0 / (sigma_bg0 * sigma_bg0)));
     P.add_residual(make_bias_prior_factor(&ba, ba0, &P.arena()), {id_ba},
                    solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
   }

@@ -76,6 +76,11 @@ void prepend_message(std::string* message, const std::string& text) {
   *message = message->empty() ? text : text + "; " + *message;
 }
 
+double still_gyro_bias_sigma(const StillStats& still, double lo, double hi) {
+  const double se = still.samples > 0 ? still.gyro_rms / std::sqrt(3.0 * still.samples) : hi;
+  return std::clamp(std::isfinite(se) ? se : hi, lo, std::max(lo, hi));
+}
+
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
                             double t_to) {
   StillStats s;

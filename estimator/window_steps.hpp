@@ -58,6 +58,10 @@ struct StillStats {
 };
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
 
+/// Prior sigma [rad/s] of b_g measured as the still period's mean gyro: the standard error of
+/// that mean (per-axis spread gyro_rms / sqrt(3), over sqrt(samples)), clamped to [lo, hi].
+double still_gyro_bias_sigma(const StillStats& still, double lo, double hi);
+
 /// Roll/pitch from a mean specific force (level: acc = (0, 0, +g)), yaw 0: R_W_I.
 Eigen::Matrix3d gravity_aligned_rotation(const Eigen::Vector3d& mean_acc_I);
 

@@ -50,6 +50,7 @@ bool load_options_node(const std::string& path, const YAML::Node& root, estimato
   TRAIL_D(imu_gap_gyro_sigma) TRAIL_D(gyro_model_sigma) TRAIL_D(accel_model_sigma)
   TRAIL_D(doppler_sigma) TRAIL_D(doppler_frame_sigma_mps) TRAIL_D(lidar_sigma) TRAIL_D(radar_weight_scale)
   TRAIL_D(doppler_cauchy_scale) TRAIL_D(doppler_los_sigma_el_rad) TRAIL_D(doppler_los_sigma_az_rad) TRAIL_D(lidar_huber_scale) TRAIL_D(gyro_bias_prior_sigma)
+  TRAIL_D(gyro_bias_still_sigma_min)
   TRAIL_D(accel_bias_prior_sigma) TRAIL_D(anchor_sigma) TRAIL_D(new_cp_sigma_pos_m)
   TRAIL_D(new_cp_sigma_rot_rad) TRAIL_B(marginalize_doppler_nominal)
   TRAIL_D(delta_v_mps) TRAIL_I(min_radar_inliers) TRAIL_D(ransac_threshold_mps) TRAIL_D(tau)

@@ -43,6 +43,9 @@ TEST_CASE("doppler sign: a flipped sign is detected once the platform moves and 
     CHECK(run.counters.doppler_sign_flipped >= 15);
     CHECK(run.counters.doppler_sign_flipped > 3 * run.counters.doppler_sign_agree);
     CHECK(has_note(run.notes, "Doppler sign disagrees"));
+    // No radar time offset named from wrongly signed Doppler (the tunnel, 20 s: "100 ms early").
+    CHECK(has_note(run.notes, "radar time offset check not concluded: the Doppler sign disagrees"));
+    CHECK_FALSE(has_note(run.notes, "radar stamps look"));
     CHECK(run.counters.scans_failed == 0);
     CHECK(run.counters.scans_processed > 50);
   }

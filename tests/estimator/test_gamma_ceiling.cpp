@@ -3,7 +3,9 @@
 // Nothing changes in the estimate.
 #include <catch2/catch.hpp>
 
+#include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "sim_run.hpp"
@@ -57,6 +59,50 @@ TEST_CASE("gamma ceiling: flat ground alone is noted once, only where gamma is a
     spec.scene = "tunnel";
     const auto res = trail::testing::run_modes(spec, {Mode::kFull});
     CHECK(count_notes(res.get(Mode::kFull).run.notes, kNote) == 0);
+  }
+}
+
+namespace {
+
+// The rotation error accumulated from the first pose to the last [deg]: the estimate's
+// rotation increment against the ground truth's over the same interval.
+double rotation_drift_deg(const trail::testing::SimResult& res, const trail::estimator::RunRecord& run) {
+  const auto poses = trail::estimator::result_poses(run.results);
+  REQUIRE(poses.size() >= 2);
+  auto gt_at = [&](double t) {
+    const auto it = std::min_element(res.gt.begin(), res.gt.end(), [&](const auto& a, const auto& b) {
+      return std::abs(a.t - t) < std::abs(b.t - t);
+    });
+    return it->T_W_I.R;
+  };
+  const Eigen::Matrix3d d_est = poses.front().T_W_I.R.transpose() * poses.back().T_W_I.R;
+  const Eigen::Matrix3d d_gt = gt_at(poses.front().t).transpose() * gt_at(poses.back().t);
+  return Eigen::AngleAxisd(d_est.transpose() * d_gt).angle() * 180.0 / M_PI;
+}
+
+}  // namespace
+
+TEST_CASE("gamma near its ceiling: a still start's gyro bias keeps the yaw rate", "[estimator][startup]") {
+  // On ground alone nothing in a window sees yaw but the gyro; with gamma ~1000 the Doppler's
+  // Coriolis coupling (lateral velocity change against the accelerometer) pulled b_g by ~0.02
+  // rad/s at the start of motion when b_g's prior was the loose not-still one (0.01 rad/s):
+  // ~1 deg/s of yaw drift. The still period measures b_g to ~2e-4 rad/s.
+  trail::testing::SimSpec spec;
+  spec.scene = "airfield";
+  spec.duration_s = 8.0;
+  spec.seed = 3;
+  spec.points = 20000;
+  SECTION("prior from the still period (default): the yaw holds") {
+    const auto res = trail::testing::run_modes(spec, {Mode::kFull});
+    const auto& full = res.get(Mode::kFull).run;
+    trail::testing::check_complete(full);
+    CHECK(rotation_drift_deg(res, full) < 1.0);
+  }
+  SECTION("the loose prior (floor raised to 0.01 rad/s): the yaw drifts") {
+    trail::estimator::Options o;
+    o.gyro_bias_still_sigma_min = 0.01;
+    const auto res = trail::testing::run_modes(spec, {Mode::kFull}, o);
+    CHECK(rotation_drift_deg(res, res.get(Mode::kFull).run) > 3.0);
   }
 }
 

@@ -174,3 +174,28 @@ TEST_CASE("window steps: a time offset check's lag minimum is the parabola's ver
   const estimator::LagMinimum flat = estimator::lag_minimum(std::vector<double>(21, 1.0), -0.05, 0.005);
   CHECK(flat.verdict(0.008) == estimator::LagMinimum::Verdict::kUndecided);
 }
+
+TEST_CASE("window steps: a still start's gyro bias prior is the standard error of its mean gyro",
+          "[estimator][startup]") {
+  // White gyro noise of known sigma per axis: the mean over n samples has sigma / sqrt(n).
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0.0, 0.003);
+  std::deque<trail::sensors::ImuSample> imu;
+  const Eigen::Vector3d b(0.002, -0.001, 0.0015);
+  for (int i = 0; i <= 400; ++i) {
+    trail::sensors::ImuSample s;
+    s.t = 0.005 * i;
+    s.gyro = b + Eigen::Vector3d(g(rng), g(rng), g(rng));
+    s.acc = Eigen::Vector3d(0, 0, 9.81);
+    imu.push_back(s);
+  }
+  const auto still = estimator::standstill_stats(imu, 0.0, 2.0);
+  REQUIRE(still.samples >= 399);
+  const double se = 0.003 / std::sqrt(double(still.samples));
+  CHECK(estimator::still_gyro_bias_sigma(still, 1e-6, 0.01) == Approx(se).epsilon(0.1));
+  CHECK((still.mean_gyro - b).cwiseAbs().maxCoeff() < 4.0 * se);
+  // Clamped to the floor and to the not-still prior; no samples -> the not-still prior.
+  CHECK(estimator::still_gyro_bias_sigma(still, 1e-3, 0.01) == 1e-3);
+  CHECK(estimator::still_gyro_bias_sigma(still, 1e-6, 1e-5) == 1e-5);
+  CHECK(estimator::still_gyro_bias_sigma(estimator::StillStats{}, 1e-6, 0.01) == 0.01);
+}
