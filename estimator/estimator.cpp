@@ -102,6 +102,7 @@ std::vector<ScanResult> Estimator::finish() {
   I.counters.radar_frames_unused += std::int64_t(I.radar.size());
   I.radar.clear();
   I.conclude_time_offset();
+  I.conclude_radar_heading();
   I.conclude_lidar_tilt();
   I.conclude_lidar_time_offset();
   // Radar frames came but not one fell inside a window: the radar's stamps are on another

@@ -201,6 +201,82 @@ void Estimator::Impl::check_time_offset(const std::vector<DopplerObs>& dop, doub
   if (c.frames >= kTimeCheckFrames) conclude_time_offset();
 }
 
+// Radar heading check: see HeadingCheck. Measured (20 s, seeds 1-3, the first 100 moving
+// frames): the right calibration reads +0.2..+0.9 deg on the six scenes in `lio` and `full`
+// (per frame ~1 deg spread); T_I_L or T_I_R turned 5 deg about z reads 4.6-6.2 in `lio`, 2.0-3.3
+// in `full` (where the estimate leans towards the radar). `lio` on airfield's bare ground
+// reads 2.4-4.0: nothing but the gyro holds its heading there, and the note says so.
+void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R) {
+  HeadingCheck& c = heading_check;
+  // rio: the estimated velocity is the radar's own. A flipped sign, or a radar turned past 45
+  // deg, has its warning from the sign check already (between 10 and 45 deg both warn; this
+  // one gives the turn's sign and the rotations that fix it).
+  if (opt.mode == Mode::kRio || doppler_sign_flipped_warned || radar_rotation_warned) {
+    c.done = true;
+    return;
+  }
+  constexpr double kMinSpeed = 0.3;  // [m/s], horizontal
+  if (f.detections.size() < 5) return;
+  const Vector3d b = T_I_R.R * v_spline_R;
+  if (b.head<2>().norm() < kMinSpeed) return;
+  frontend::EgoVelocityOptions eo;
+  eo.inlier_threshold_mps = opt.ransac_threshold_mps;
+  const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, c.rng, eo);
+  if (!ev.ok) return;
+  const Vector3d a = T_I_R.R * ev.v_R;
+  if (a.head<2>().norm() < kMinSpeed) return;
+  // From the estimate's horizontal velocity to the radar's, counter-clockwise positive.
+  c.yaw.push_back(std::atan2(b.x() * a.y() - b.y() * a.x(), a.x() * b.x() + a.y() * b.y()));
+  c.ground_only += last_window_d == 2 ? 1 : 0;
+  if (c.yaw.size() >= kHeadingFrames) conclude_radar_heading();
+}
+
+void Estimator::Impl::conclude_radar_heading() {
+  HeadingCheck& c = heading_check;
+  if (c.done) return;
+  c.done = true;
+  if (c.yaw.empty()) return;  // no moving frame (or rio): nothing to say
+  constexpr std::size_t kMinFrames = 30;
+  char buf[900];
+  if (c.yaw.size() < kMinFrames) {
+    std::snprintf(buf, sizeof buf, "radar heading check: too few moving radar frames to tell (%zu)", c.yaw.size());
+    notes.push_back(buf);
+    return;
+  }
+  std::vector<double> y = c.yaw;
+  std::nth_element(y.begin(), y.begin() + std::ptrdiff_t(y.size() / 2), y.end());
+  const double m = y[y.size() / 2];
+  const double deg = m * 180.0 / M_PI;
+  if (std::abs(m) < kHeadingWarn) {
+    std::snprintf(buf, sizeof buf,
+                  "ok: radar heading check: the radar's ego-velocity lies %+.2f deg about the IMU's z from the "
+                  "estimated velocity (median over %zu moving frames): the yaws of T_I_R and T_I_L agree",
+                  deg, c.yaw.size());
+    notes.push_back(buf);
+    return;
+  }
+  // The fix either way, about the IMU's z (pre-multiplied): T_I_R back by the angle, or T_I_L
+  // on by it.
+  const Eigen::Quaterniond q_R(Eigen::AngleAxisd(-m, Vector3d::UnitZ()) * T_I_R.R);
+  const Eigen::Quaterniond q_L(Eigen::AngleAxisd(m, Vector3d::UnitZ()) * T_I_L.R);
+  const bool radar_used = opt.mode != Mode::kLio;
+  const bool ground_only = 2 * c.ground_only > int(c.yaw.size());
+  std::snprintf(buf, sizeof buf,
+                "warning: the radar's ego-velocity lies %+.1f deg about the IMU's z from the estimated velocity "
+                "(median over %zu moving frames; a right calibration reads under 1): the yaws of T_I_R and T_I_L "
+                "disagree (the estimated velocity follows the LiDAR's map). Turning T_I_R by %+.1f deg about the "
+                "IMU's z (q_xyzw [%.6f, %.6f, %.6f, %.6f]) or T_I_L by %+.1f (q_xyzw [%.6f, %.6f, %.6f, %.6f]) "
+                "would align them%s%s",
+                deg, c.yaw.size(), -deg, q_R.x(), q_R.y(), q_R.z(), q_R.w(), deg, q_L.x(), q_L.y(), q_L.z(), q_L.w(),
+                radar_used ? "; where the radar is used the estimate leans towards it: the error may be up to twice "
+                             "this (5 deg read as 2.0-3.3 in full)"
+                           : "",
+                ground_only ? "; or the estimate's own heading drifts: most of these windows' scans had no "
+                              "horizontal geometry (d = 2), so only the gyro held it"
+                            : "");
+  notes.push_back(buf);
+}
+
 void Estimator::Impl::conclude_time_offset() {
   TimeOffsetCheck& c = time_check;
   if (c.done) return;
@@ -279,6 +355,7 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
       if (!sign_check_done) check_doppler_sign(f, imu_w, v_pred);
+      if (!heading_check.done) check_radar_heading(f, v_pred);
       frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
     } else {
       frontend::EgoVelocityOptions eo;

@@ -259,6 +259,57 @@ TEST_CASE("input checks: a wrong radar rotation is named by the sign check's fra
   CHECK(n_lidar.find("or of T_I_L") != std::string::npos);
 }
 
+TEST_CASE("input checks: a yaw between T_I_R and T_I_L is named with the rotations that align them",
+          "[estimator]") {
+  // 5 deg about the IMU's z in the estimator's T_I_L or T_I_R: the radar's ego-velocity turns
+  // against the estimated one (which follows the LiDAR's map) by about that much in lio, about
+  // half in full; the sign says which way, the proposed rotations undo it. The 3-d angle of
+  // the sign check reads 3-6 deg for the right rotation and cannot see it.
+  auto run = [](bool lidar, double deg, Eigen::Matrix3d* R_true, estimator::Mode mode) {
+    SimSpec s = spec("building", 13, 15.0, 2000);
+    s.calibration_edit = [=](sensors::Calibration& c) {
+      Eigen::Matrix3d& R = lidar ? c.T_I_L.R : c.T_I_R.R;
+      *R_true = R;
+      R = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R;
+    };
+    return trail::testing::run_modes(s, {mode}).runs.front().run;
+  };
+  auto shown_deg = [](const std::string& note) { return number_after(note, "ego-velocity lies "); };
+  auto proposed = [](const std::string& note, const std::string& which) {
+    const std::size_t at = note.find(which);
+    REQUIRE(at != std::string::npos);
+    const std::size_t q_at = note.find("q_xyzw [", at);
+    REQUIRE(q_at != std::string::npos);
+    double q[4];
+    REQUIRE(std::sscanf(note.c_str() + q_at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
+    return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+  };
+  auto angle_deg = [](const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
+    return Eigen::AngleAxisd(A.transpose() * B).angle() * 180.0 / M_PI;
+  };
+  const std::string kWarn = "warning: the radar's ego-velocity lies";
+  Eigen::Matrix3d R_L, R_R, R_ok, R_Lf;
+  const auto lidar_lio = run(true, 5.0, &R_L, estimator::Mode::kLio);
+  const auto radar_lio = run(false, 5.0, &R_R, estimator::Mode::kLio);
+  const auto lidar_full = run(true, 5.0, &R_Lf, estimator::Mode::kFull);
+  const auto ok = run(true, 0.0, &R_ok, estimator::Mode::kLio);
+  const std::string nL = note_with(lidar_lio, kWarn), nR = note_with(radar_lio, kWarn);
+  const std::string nLf = note_with(lidar_full, kWarn);
+  INFO(nL << "\n" << nR << "\n" << nLf);
+  CHECK(shown_deg(nL) < -3.5);
+  CHECK(shown_deg(nL) > -6.5);
+  CHECK(angle_deg(proposed(nL, "or T_I_L by"), R_L) < 1.5);
+  CHECK(shown_deg(nR) > 3.5);
+  CHECK(shown_deg(nR) < 6.5);
+  CHECK(angle_deg(proposed(nR, "Turning T_I_R by"), R_R) < 1.5);
+  CHECK(shown_deg(nLf) < -1.5);  // full leans towards the radar: read smaller
+  CHECK(nLf.find("up to twice") != std::string::npos);
+  CHECK(notes_with(ok, kWarn) == 0);
+  const std::string ok_note = note_with(ok, "ok: radar heading check: the radar's ego-velocity lies ");
+  INFO(ok_note);
+  CHECK(std::abs(shown_deg(ok_note)) < 1.2);
+}
+
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
   // The estimator's T_I_L turned 3 deg about the LiDAR's x (roll) or y (pitch): the level
   // surfaces of the first scans lie that far off the IMU's vertical, and the rotation the
