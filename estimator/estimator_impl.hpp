@@ -163,8 +163,9 @@ struct Estimator::Impl {
   void check_doppler_sign(const sensors::RadarFrame& f, const std::vector<const sensors::ImuSample*>& imu_w,
                           const Vector3d& v_spline_R);
   /// Radar heading check (radar_step.cpp), in the modes that use the LiDAR: per moving frame the
-  /// signed angle about the IMU's z from the spline's velocity to the radar's RANSAC ego-
-  /// velocity, both brought to the IMU frame through T_I_R. The estimated velocity follows the
+  /// signed angle about the IMU's z from the spline's velocity to the radar's ego-velocity
+  /// (fitted to the detections the velocity gate kept), both brought to the IMU frame through
+  /// T_I_R. The estimated velocity follows the
   /// LiDAR's map, so a median away from zero is a yaw disagreement between T_I_R and T_I_L,
   /// which the 3-d angle of the sign check (the Doppler's elevation noise: 2.7-5.9 deg with
   /// the right rotation) cannot resolve below 10 deg.
@@ -172,12 +173,12 @@ struct Estimator::Impl {
     std::vector<double> yaw;  ///< [rad] per frame
     int ground_only = 0;      ///< of those frames, after a window with d = 2 (no horizontal geometry)
     bool done = false;
-    std::mt19937_64 rng{0x7ea1d};  ///< its own RANSAC draws: the sign check's stay as they were
   } heading_check;
   static constexpr std::size_t kHeadingFrames = 100;
   static constexpr double kHeadingWarn = 1.5 * M_PI / 180.0;
   int last_window_d = 0;  ///< the previous window's d (the radar step runs before the diagnosis)
-  void check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R);
+  void check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R,
+                           const frontend::RadarFilterResult& gated);
   /// Writes the check's note (once; finish() calls it if the frames did not run out).
   void conclude_radar_heading();
   /// A detection kept by the radar filter: its frame's time, LOS (radar frame), Doppler.

@@ -1,4 +1,5 @@
 // Window step 2 (DESIGN.md section 5): the radar outlier filter and the Doppler sign check.
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -203,10 +204,11 @@ void Estimator::Impl::check_time_offset(const std::vector<DopplerObs>& dop, doub
 
 // Radar heading check: see HeadingCheck. Measured (20 s, seeds 1-3, the first 100 moving
 // frames): the right calibration reads +0.2..+0.9 deg on the six scenes in `lio` and `full`
-// (per frame ~1 deg spread); T_I_L or T_I_R turned 5 deg about z reads 4.6-6.2 in `lio`, 2.0-3.3
+// (per frame ~1 deg spread); T_I_L or T_I_R turned 5 deg about z reads 4.5-6.0 in `lio`, 1.9-3.1
 // in `full` (where the estimate leans towards the radar). `lio` on airfield's bare ground
 // reads 2.4-4.0: nothing but the gyro holds its heading there, and the note says so.
-void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R) {
+void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R,
+                                          const frontend::RadarFilterResult& gated) {
   HeadingCheck& c = heading_check;
   // rio: the estimated velocity is the radar's own. A flipped sign, or a radar turned past 45
   // deg, has its warning from the sign check already (between 10 and 45 deg both warn; this
@@ -216,15 +218,24 @@ void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Ve
     return;
   }
   constexpr double kMinSpeed = 0.3;  // [m/s], horizontal
-  if (f.detections.size() < 5) return;
   const Vector3d b = T_I_R.R * v_spline_R;
-  if (b.head<2>().norm() < kMinSpeed) return;
-  frontend::EgoVelocityOptions eo;
-  eo.inlier_threshold_mps = opt.ransac_threshold_mps;
-  const frontend::EgoVelocity ev = frontend::ransacEgoVelocity(f.detections, c.rng, eo);
-  if (!ev.ok) return;
-  const Vector3d a = T_I_R.R * ev.v_R;
-  if (a.head<2>().norm() < kMinSpeed) return;
+  if (gated.inliers.size() < 8 || b.head<2>().norm() < kMinSpeed) return;
+  // The radar's own velocity: least squares over the detections the velocity gate kept (the
+  // gate, 0.3 m/s, is wider than the turn it looks for: 5 deg at 1 m/s is 0.09 m/s). Fixed-size
+  // algebra: no allocation per frame.
+  Matrix3d A = Matrix3d::Zero();
+  Vector3d rhs = Vector3d::Zero();
+  for (std::size_t k = 0; k < gated.inliers.size(); ++k) {
+    const Vector3d& l = gated.los_R[k];
+    A.noalias() += l * l.transpose();
+    rhs -= l * f.detections[gated.inliers[k]].doppler;  // doppler = -l . v_R
+  }
+  Eigen::SelfAdjointEigenSolver<Matrix3d> es;
+  es.computeDirect(A, Eigen::EigenvaluesOnly);
+  if (!(es.eigenvalues()(0) > 1e-4 * es.eigenvalues()(2))) return;
+  const Vector3d a = T_I_R.R * A.ldlt().solve(rhs);
+  if (!a.allFinite() || a.head<2>().norm() < kMinSpeed) return;
+  if (c.yaw.capacity() == 0) c.yaw.reserve(kHeadingFrames);
   // From the estimate's horizontal velocity to the radar's, counter-clockwise positive.
   c.yaw.push_back(std::atan2(b.x() * a.y() - b.y() * a.x(), a.x() * b.x() + a.y() * b.y()));
   c.ground_only += last_window_d == 2 ? 1 : 0;
@@ -269,7 +280,7 @@ void Estimator::Impl::conclude_radar_heading() {
                 "would align them%s%s",
                 deg, c.yaw.size(), -deg, q_R.x(), q_R.y(), q_R.z(), q_R.w(), deg, q_L.x(), q_L.y(), q_L.z(), q_L.w(),
                 radar_used ? "; where the radar is used the estimate leans towards it: the error may be up to twice "
-                             "this (5 deg read as 2.0-3.3 in full)"
+                             "this (5 deg read as 1.9-3.1 in full)"
                            : "",
                 ground_only ? "; or the estimate's own heading drifts: most of these windows' scans had no "
                               "horizontal geometry (d = 2), so only the gyro held it"
@@ -355,8 +366,8 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
       if (!sign_check_done) check_doppler_sign(f, imu_w, v_pred);
-      if (!heading_check.done) check_radar_heading(f, v_pred);
       frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
+      if (!heading_check.done) check_radar_heading(f, v_pred, fr);
     } else {
       frontend::EgoVelocityOptions eo;
       eo.inlier_threshold_mps = opt.ransac_threshold_mps;
