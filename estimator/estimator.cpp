@@ -101,6 +101,7 @@ std::vector<ScanResult> Estimator::finish() {
   // Frames past the last window end can no longer be used: account for them.
   I.counters.radar_frames_unused += std::int64_t(I.radar.size());
   I.radar.clear();
+  if (!I.sign_angle.empty()) I.conclude_doppler_sign();
   I.conclude_time_offset();
   I.conclude_radar_heading();
   I.conclude_lidar_tilt();
@@ -332,6 +333,8 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   sign_t0 = sign_t = t0;
   sign_v_W.setZero();
   sign_R_W = R0;
+  sign_bg = bg;
+  sign_ba = ba;
   if (!is_still) {
     sign_check_done = true;
     notes.push_back("radar Doppler sign not checked: the check needs a still start");

@@ -148,6 +148,7 @@ struct Estimator::Impl {
   double sign_t0 = 0.0, sign_t = 0.0;
   Vector3d sign_v_W = Vector3d::Zero();
   Matrix3d sign_R_W = Matrix3d::Identity();
+  Vector3d sign_bg = Vector3d::Zero(), sign_ba = Vector3d::Zero();  ///< biases at the restart
   /// Per decided sign-check frame, |v_fit . v| / |v|^2 with v the spline's radar velocity: the Doppler's scale.
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.
@@ -160,8 +161,11 @@ struct Estimator::Impl {
   static constexpr double kRadarAngleWarn = 10.0 * M_PI / 180.0;
   static constexpr double kRadarFlipAngle = 150.0 * M_PI / 180.0;
   static constexpr double kRadarVotesVoidAngle = 45.0 * M_PI / 180.0;
-  void check_doppler_sign(const sensors::RadarFrame& f, const std::vector<const sensors::ImuSample*>& imu_w,
-                          const Vector3d& v_spline_R);
+  void check_doppler_sign(const sensors::RadarFrame& f, const Vector3d& v_spline_R);
+  /// The sign check's notes (once): after kSignVotes decided frames, at the horizon, or from
+  /// finish() when moving frames were seen (a radar turned ~90 deg leaves every frame undecided).
+  void conclude_doppler_sign();
+  static constexpr std::int64_t kSignVotes = 20;
   /// Radar heading check (radar_step.cpp), in the modes that use the LiDAR: per moving frame the
   /// signed angle about the IMU's z from the spline's velocity to the radar's ego-velocity
   /// (fitted to the detections the velocity gate kept), both brought to the IMU frame through
@@ -404,8 +408,7 @@ struct Estimator::Impl {
   /// by RANSAC after a locked-out gate to *gate_note.
   /// The result lives in radar_scratch until the next call.
   const std::vector<DopplerObs>& filter_radar(const std::vector<sensors::RadarFrame>& frames,
-                                       const std::vector<const sensors::ImuSample*>& imu_w,
-                                       ScanDiagnostics* diag, std::string* gate_note);
+                                              ScanDiagnostics* diag, std::string* gate_note);
 
   Matrix3d anchor_R0_ = Matrix3d::Identity();  ///< R(t0) at start-up (yaw anchor)
   Vector3d bias_init_g_ = Vector3d::Zero();     ///< b_g from the still period

@@ -13,121 +13,130 @@ namespace trail::estimator {
 
 using namespace detail;
 
+void Estimator::Impl::conclude_doppler_sign() {
+  if (sign_check_done) return;
+  sign_check_done = true;
+  // The frames' direction first: a radar whose extrinsic rotation is wrong sees the
+  // ego-velocity turned. Measured on the six scenes (20 s, seed 2, full and lio) with the
+  // right rotation: a median of 2.7-5.9 deg, most of it the Doppler's elevation noise
+  // (errors in variables). Turned far from both 0 and 180 deg, the sign votes and the scale
+  // (a projection) mean nothing, and the rotation is what to name.
+  double turned = 0.0;
+  if (sign_angle.size() >= std::size_t(kSignVotes / 2)) {
+    std::vector<double> a = sign_angle;
+    std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
+    turned = a[a.size() / 2];
+  }
+  if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
+    const bool votes_void = turned > kRadarVotesVoidAngle;
+    radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
+    // With the LiDAR in use the estimated velocity follows its map, so the angle is the
+    // radar's against the LiDAR's: a wrong T_I_L yaw shows here too (measured, building:
+    // T_I_L turned 20 deg about z reads 14 deg).
+    const bool lidar_used = opt.mode != Mode::kRio;
+    char buf[480];
+    std::snprintf(buf, sizeof buf,
+                  "warning: the radar's ego-velocity points %.0f deg away from the estimated velocity (median "
+                  "over %zu moving frames): check the rotation of T_I_R (radar -> IMU)%s%s",
+                  turned * 180.0 / M_PI, sign_angle.size(),
+                  lidar_used ? ", or of T_I_L (LiDAR -> IMU): the estimated velocity follows the LiDAR's map, "
+                               "so this compares the two"
+                             : "",
+                  votes_void ? "; the Doppler sign and scale cannot be checked against it" : "");
+    notes.push_back(buf);
+    if (votes_void) return;
+  }
+  const std::int64_t n = counters.doppler_sign_agree + counters.doppler_sign_flipped;
+  const std::string counts = std::to_string(counters.doppler_sign_agree) + " agree, " +
+                             std::to_string(counters.doppler_sign_flipped) + " flipped";
+  doppler_sign_flipped_warned = n >= kSignVotes / 2 && counters.doppler_sign_flipped * 4 > n * 3;
+  if (doppler_sign_flipped_warned)
+    notes.push_back("warning: radar Doppler sign disagrees with the IMU (" + counts +
+                    " of the moving frames); check doppler_sign in the config");
+  else if (n >= kSignVotes / 2 && counters.doppler_sign_agree * 4 > n * 3)
+    notes.push_back("ok: radar Doppler sign agrees with the IMU (" + counts + ")");
+  else
+    notes.push_back("radar Doppler sign check undecided (" + counts + ")");
+  // The same frames give the Doppler's scale, v_fit against the spline's velocity: a unit
+  // error (km/h reads 3.6x, cm/s 100x) passes the sign check, then fails the velocity gate
+  // and misleads RANSAC (measured on the six scenes: 0.92-1.03 with the right unit).
+  if (sign_scale.size() >= std::size_t(kSignVotes / 2)) {
+    std::vector<double> k = sign_scale;
+    std::nth_element(k.begin(), k.begin() + std::ptrdiff_t(k.size() / 2), k.end());
+    const double med = k[k.size() / 2];
+    if (med > kDopplerScaleWarn || med < 1.0 / kDopplerScaleWarn) {
+      char buf[320];
+      std::snprintf(buf, sizeof buf,
+                    "warning: radar Doppler magnitudes are %.3gx the estimated velocity (median over %zu moving "
+                    "frames): Doppler unit or scale? (km/h reads 3.6x, cm/s 100x)",
+                    med, sign_scale.size());
+      notes.push_back(buf);
+    }
+  }
+}
+
 // Radar alone cannot tell the Doppler sign: flipping it flips the fitted ego-velocity. From
 // a still start an IMU strapdown velocity (v = 0 when motion begins, the gyro-integrated
 // rotation, the current biases) runs beside the estimate for kHorizon seconds; once
 // |v_R| > 0.3 m/s each frame's RANSAC fit v_fit is compared with it: closer to v_imu means
-// the configured sign, closer to -v_imu the opposite. After kVotes decided frames the check
+// the configured sign, closer to -v_imu the opposite. After kSignVotes decided frames the check
 // ends; a clear majority for the flipped sign is a warning in the notes (the velocity filter
 // then rejects most detections, so the windows run as LIO and say so). The same frames give
 // the Doppler's scale against v_spline_R, the spline's radar velocity at the frame (the
 // velocity gate's prediction).
-void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
-                                         const std::vector<const sensors::ImuSample*>& imu_w,
-                                         const Vector3d& v_spline_R) {
+void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f, const Vector3d& v_spline_R) {
   constexpr double kMinSpeed = 0.3;  // [m/s]
   constexpr double kHorizon = 10.0;  // [s] strapdown drift bound, from the onset of motion
   constexpr double kStillSpeed = 0.05;  // [m/s]
   constexpr double kStillAcc = 0.3;     // [m/s^2] | |acc| - g | while still
-  constexpr std::int64_t kVotes = 20;
-  auto conclude = [&]() {
-    sign_check_done = true;
-    // The frames' direction first: a radar whose extrinsic rotation is wrong sees the
-    // ego-velocity turned. Measured on the six scenes (20 s, seed 2, full and lio) with the
-    // right rotation: a median of 2.7-5.9 deg, most of it the Doppler's elevation noise
-    // (errors in variables). Turned far from both 0 and 180 deg, the sign votes and the scale
-    // (a projection) mean nothing, and the rotation is what to name.
-    double turned = 0.0;
-    if (sign_angle.size() >= std::size_t(kVotes / 2)) {
-      std::vector<double> a = sign_angle;
-      std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
-      turned = a[a.size() / 2];
-    }
-    if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
-      const bool votes_void = turned > kRadarVotesVoidAngle;
-      radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
-      // With the LiDAR in use the estimated velocity follows its map, so the angle is the
-      // radar's against the LiDAR's: a wrong T_I_L yaw shows here too (measured, building:
-      // T_I_L turned 20 deg about z reads 14 deg).
-      const bool lidar_used = opt.mode != Mode::kRio;
-      char buf[480];
-      std::snprintf(buf, sizeof buf,
-                    "warning: the radar's ego-velocity points %.0f deg away from the estimated velocity (median "
-                    "over %zu moving frames): check the rotation of T_I_R (radar -> IMU)%s%s",
-                    turned * 180.0 / M_PI, sign_angle.size(),
-                    lidar_used ? ", or of T_I_L (LiDAR -> IMU): the estimated velocity follows the LiDAR's map, "
-                                 "so this compares the two"
-                               : "",
-                    votes_void ? "; the Doppler sign and scale cannot be checked against it" : "");
-      notes.push_back(buf);
-      if (votes_void) return;
-    }
-    const std::int64_t n = counters.doppler_sign_agree + counters.doppler_sign_flipped;
-    const std::string counts = std::to_string(counters.doppler_sign_agree) + " agree, " +
-                               std::to_string(counters.doppler_sign_flipped) + " flipped";
-    doppler_sign_flipped_warned = n >= kVotes / 2 && counters.doppler_sign_flipped * 4 > n * 3;
-    if (doppler_sign_flipped_warned)
-      notes.push_back("warning: radar Doppler sign disagrees with the IMU (" + counts +
-                      " of the moving frames); check doppler_sign in the config");
-    else if (n >= kVotes / 2 && counters.doppler_sign_agree * 4 > n * 3)
-      notes.push_back("ok: radar Doppler sign agrees with the IMU (" + counts + ")");
-    else
-      notes.push_back("radar Doppler sign check undecided (" + counts + ")");
-    // The same frames give the Doppler's scale, v_fit against the spline's velocity: a unit
-    // error (km/h reads 3.6x, cm/s 100x) passes the sign check, then fails the velocity gate
-    // and misleads RANSAC (measured on the six scenes: 0.92-1.03 with the right unit).
-    if (sign_scale.size() >= std::size_t(kVotes / 2)) {
-      std::vector<double> k = sign_scale;
-      std::nth_element(k.begin(), k.begin() + std::ptrdiff_t(k.size() / 2), k.end());
-      const double med = k[k.size() / 2];
-      if (med > kDopplerScaleWarn || med < 1.0 / kDopplerScaleWarn) {
-        char buf[320];
-        std::snprintf(buf, sizeof buf,
-                      "warning: radar Doppler magnitudes are %.3gx the estimated velocity (median over %zu moving "
-                      "frames): Doppler unit or scale? (km/h reads 3.6x, cm/s 100x)",
-                      med, sign_scale.size());
-        notes.push_back(buf);
-      }
-    }
-  };
+
   // The strapdown restarts while the platform stands still: the estimate stands still
   // (Doppler ~ 0 whatever its sign, so the estimate is right) and so does the IMU since the
   // last frame (a wrongly signed radar can drag a moving estimate through zero; a vehicle
   // cruising straight reads still on the IMU alone). The horizon counts from the onset of
   // motion.
+  // The samples since the last frame, from the estimator's buffer (the window's own list
+  // starts at the window: the interval between the previous window's last frame and this
+  // window's first sample would be one held sample, ~85 ms of a legged gait).
+  const auto first = std::upper_bound(imu.begin(), imu.end(), sign_t,
+                                      [](double t, const sensors::ImuSample& m) { return t < m.t; });
   bool imu_still = true;
-  for (const sensors::ImuSample* m : imu_w) {
-    if (m->t <= sign_t || m->t > f.t) continue;
-    imu_still = imu_still && (m->gyro - bg).norm() < opt.still_max_gyro_rads &&
-                std::abs(m->acc.norm() - g_W.norm()) < kStillAcc;
-  }
+  for (auto it = first; it != imu.end() && it->t <= f.t; ++it)
+    imu_still = imu_still && (it->gyro - sign_bg).norm() < opt.still_max_gyro_rads &&
+                std::abs(it->acc.norm() - g_W.norm()) < kStillAcc;
   if (traj->pos.velocity(f.t).norm() < kStillSpeed && imu_still) {
     sign_v_W.setZero();
     sign_R_W = traj->rot.rotation(f.t);
+    sign_bg = bg;
+    sign_ba = ba;
     sign_t0 = sign_t = f.t;
     return;
   }
   if (f.t - sign_t0 > kHorizon) {
-    conclude();
+    conclude_doppler_sign();
     return;
   }
   // Its own rotation too, the gyro integrated at the IMU's rate from the spline's at the
-  // restart: the estimate's rotation follows a wrongly signed radar (the tunnel: the strapdown
-  // on it gained 5 m/s vertically in 1.6 s) and a 0.02 s spline cannot follow a legged gait.
-  Vector3d gyro = Vector3d::Zero();
-  for (const sensors::ImuSample* m : imu_w) {
-    if (m->t > f.t) break;
-    gyro = m->gyro;
-    if (m->t <= sign_t) continue;
-    const double dt = m->t - sign_t;
-    const Vector3d w = m->gyro - bg;
+  // restart, and the biases of the restart: the estimate's rotation and biases follow a wrongly
+  // signed radar (the tunnel: the strapdown on the spline's rotation gained 5 m/s vertically
+  // in 1.6 s; on the current b_a it turned backwards within 2 s).
+  // Each sample averages the interval centred on it, so between two samples the mean of both.
+  // Measured (park, clean data with the gait, 3 s from the onset of motion): within 2 cm/s of
+  // the true velocity; with the window's list and the left sample, 2-4x the true speed.
+  Vector3d gyro = first != imu.begin() ? std::prev(first)->gyro : Vector3d::Zero();
+  for (auto it = first; it != imu.end() && it->t <= f.t; ++it) {
+    const sensors::ImuSample& prev = it != imu.begin() ? *std::prev(it) : *it;
+    const double dt = it->t - sign_t;
+    const Vector3d w = 0.5 * (prev.gyro + it->gyro) - sign_bg;
+    const Vector3d acc = 0.5 * (prev.acc + it->acc) - sign_ba;
     const Matrix3d R_mid = sign_R_W * so3::Exp(0.5 * dt * w);
-    sign_v_W += (R_mid * (m->acc - ba) + g_W) * dt;
+    sign_v_W += (R_mid * acc + g_W) * dt;
     sign_R_W = sign_R_W * so3::Exp(dt * w);
-    sign_t = m->t;
+    sign_t = it->t;
+    gyro = it->gyro;
   }
   const Vector3d v_imu =
-      T_I_R.R.transpose() * (sign_R_W.transpose() * sign_v_W + Vector3d(gyro - bg).cross(T_I_R.t));
+      T_I_R.R.transpose() * (sign_R_W.transpose() * sign_v_W + Vector3d(gyro - sign_bg).cross(T_I_R.t));
   if (v_imu.norm() <= kMinSpeed || f.detections.size() < 5) return;
   frontend::EgoVelocityOptions eo;
   eo.inlier_threshold_mps = opt.ransac_threshold_mps;
@@ -148,7 +157,7 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f,
     ++counters.doppler_sign_agree;
   else
     ++counters.doppler_sign_flipped;
-  if (counters.doppler_sign_agree + counters.doppler_sign_flipped >= kVotes) conclude();
+  if (counters.doppler_sign_agree + counters.doppler_sign_flipped >= kSignVotes) conclude_doppler_sign();
 }
 
 // A radar whose stamps run late or early against the IMU passes every other check: its
@@ -342,8 +351,7 @@ void Estimator::Impl::conclude_time_offset() {
 // Doppler is within delta_v of v_R predicted on the IMU-propagated spline at the frame's
 // own time; RANSAC ego-velocity when no usable prediction exists.
 const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
-    const std::vector<sensors::RadarFrame>& frames, const std::vector<const sensors::ImuSample*>& imu_w,
-    ScanDiagnostics* diag, std::string* gate_note) {
+    const std::vector<sensors::RadarFrame>& frames, ScanDiagnostics* diag, std::string* gate_note) {
   const bool use_radar_mode = opt.mode != Mode::kLio;
   // A gate that rejected (nearly) everything for kGateLockout windows in a row while the
   // radar saw plenty means the prediction, not the radar, is wrong: re-acquire by RANSAC
@@ -365,7 +373,7 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
       frontend::RadarFilterOptions ro;
       ro.delta_v_mps = opt.delta_v_mps;
       const Eigen::Vector3d v_pred = spline::radar_velocity(*traj, f.t, T_I_R);
-      if (!sign_check_done) check_doppler_sign(f, imu_w, v_pred);
+      if (!sign_check_done) check_doppler_sign(f, v_pred);
       frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
       if (!heading_check.done) check_radar_heading(f, v_pred, fr);
     } else {

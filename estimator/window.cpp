@@ -441,7 +441,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
 
   // 2. Radar outlier filter.
   std::string gate_note;
-  const std::vector<DopplerObs>& dop = filter_radar(frames, imu_w, &diag, &gate_note);
+  const std::vector<DopplerObs>& dop = filter_radar(frames, &diag, &gate_note);
   const bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
 
   const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
