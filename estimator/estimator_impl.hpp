@@ -166,6 +166,17 @@ struct Estimator::Impl {
   /// finish() when moving frames were seen (a radar turned ~90 deg leaves every frame undecided).
   void conclude_doppler_sign();
   static constexpr std::int64_t kSignVotes = 20;
+  /// Radar-IMU alignment (radar_step.cpp, from the sign check's frames): per frame within
+  /// kAlignHorizon of the onset of motion, the small rotation (IMU frame) from the strapdown's
+  /// velocity to the radar's fitted one; its medians about z and y once the sign check ends.
+  std::vector<Vector3d> sign_turn_I;
+  static constexpr double kAlignHorizon = 3.0;     ///< [s]
+  static constexpr double kAlignMinSpeed = 0.5;    ///< [m/s]
+  static constexpr std::size_t kAlignMinFrames = 10;
+  static constexpr double kAlignYawWarn = 3.0 * M_PI / 180.0;
+  bool radar_imu_known = false;
+  double radar_imu_yaw = 0.0, radar_imu_pitch = 0.0;  ///< [rad]
+  void conclude_radar_alignment();
   /// Radar heading check (radar_step.cpp), in the modes that use the LiDAR: per moving frame the
   /// signed angle about the IMU's z from the spline's velocity to the radar's ego-velocity
   /// (fitted to the detections the velocity gate kept), both brought to the IMU frame through

@@ -302,12 +302,49 @@ TEST_CASE("input checks: a yaw between T_I_R and T_I_L is named with the rotatio
   CHECK(shown_deg(nR) > 3.5);
   CHECK(shown_deg(nR) < 6.5);
   CHECK(angle_deg(proposed(nR, "Turning T_I_R by"), R_R) < 1.5);
+  // The radar-IMU alignment check (the radar against the IMU's own strapdown) tells which.
+  CHECK(nL.find("T_I_L is the likelier one") != std::string::npos);
+  CHECK(nR.find("T_I_R is the likelier one") != std::string::npos);
   CHECK(shown_deg(nLf) < -1.5);  // full leans towards the radar: read smaller
   CHECK(nLf.find("up to twice") != std::string::npos);
   CHECK(notes_with(ok, kWarn) == 0);
   const std::string ok_note = note_with(ok, "ok: radar heading check: the radar's ego-velocity lies ");
   INFO(ok_note);
   CHECK(std::abs(shown_deg(ok_note)) < 1.2);
+}
+
+TEST_CASE("input checks: a radar yaw against the IMU is named in rio from the sign check's strapdown",
+          "[estimator]") {
+  // rio has no LiDAR to compare with: the radar's ego-velocity against the IMU's own strapdown
+  // over the first 3 s of motion. T_I_R turned 5 deg about the IMU's z reads about that.
+  auto run = [](double deg, Eigen::Matrix3d* R_true) {
+    SimSpec s = spec("building", 13, 8.0, 2000);
+    s.calibration_edit = [=](sensors::Calibration& c) {
+      *R_true = c.T_I_R.R;
+      c.T_I_R.R = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix() * c.T_I_R.R;
+    };
+    return trail::testing::run_modes(s, {estimator::Mode::kRio}).runs.front().run;
+  };
+  auto shown_deg = [](const std::string& note) { return number_after(note, "ego-velocity lies "); };
+  Eigen::Matrix3d R_bad, R_ok;
+  const auto bad = run(5.0, &R_bad), ok = run(0.0, &R_ok);
+  const std::string kWarn = "from the IMU's own strapdown velocity";
+  const std::string n = note_with(bad, "warning: the radar's ego-velocity lies");
+  const std::string n_ok = note_with(ok, "ok: radar-IMU alignment check");
+  INFO(n << "\n" << n_ok);
+  CHECK(n.find(kWarn) != std::string::npos);
+  CHECK(shown_deg(n) > 3.5);
+  CHECK(shown_deg(n) < 7.5);
+  const std::size_t at = n.find("q_xyzw [");
+  REQUIRE(at != std::string::npos);
+  double q[4];
+  REQUIRE(std::sscanf(n.c_str() + at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
+  const Eigen::Matrix3d R_fix = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+  CHECK(Eigen::AngleAxisd(R_fix.transpose() * R_bad).angle() * 180.0 / M_PI < 2.0);
+  CHECK(notes_with(ok, "warning: the radar's ego-velocity lies") == 0);
+  CHECK(std::abs(shown_deg(n_ok)) < 2.0);
+  // rio has no heading check (its estimate is the radar's)
+  CHECK(notes_with(ok, "radar heading check") == 0);
 }
 
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
