@@ -1,4 +1,6 @@
-// Window step 2 (DESIGN.md section 5): the radar outlier filter and the Doppler sign check.
+// Window step 2 (DESIGN.md section 5): the radar outlier filter, and the input checks that
+// ride on its frames: the Doppler sign and scale, the radar-IMU alignment (against the sign
+// check's strapdown), the radar heading against the LiDAR-led estimate, the radar time offset.
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -123,13 +125,13 @@ void Estimator::Impl::conclude_doppler_sign() {
 
 // Radar alone cannot tell the Doppler sign: flipping it flips the fitted ego-velocity. From
 // a still start an IMU strapdown velocity (v = 0 when motion begins, the gyro-integrated
-// rotation, the current biases) runs beside the estimate for kHorizon seconds; once
+// rotation, the biases of the standstill) runs beside the estimate for kHorizon seconds; once
 // |v_R| > 0.3 m/s each frame's RANSAC fit v_fit is compared with it: closer to v_imu means
 // the configured sign, closer to -v_imu the opposite. After kSignVotes decided frames the check
 // ends; a clear majority for the flipped sign is a warning in the notes (the velocity filter
 // then rejects most detections, so the windows run as LIO and say so). The same frames give
 // the Doppler's scale against v_spline_R, the spline's radar velocity at the frame (the
-// velocity gate's prediction).
+// velocity gate's prediction), and the first seconds the radar-IMU alignment.
 void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f, const Vector3d& v_spline_R) {
   constexpr double kMinSpeed = 0.3;  // [m/s]
   constexpr double kHorizon = 10.0;  // [s] strapdown drift bound, from the onset of motion

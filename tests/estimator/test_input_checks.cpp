@@ -49,6 +49,22 @@ double number_after(const std::string& note, const std::string& prefix) {
   return at == std::string::npos ? NAN : std::stod(note.substr(at + prefix.size()));
 }
 
+/// The rotation of the first "q_xyzw [x, y, z, w]" in note at or after the text `after`.
+Eigen::Matrix3d proposed_rotation(const std::string& note, const std::string& after = "") {
+  const std::size_t from = note.find(after);
+  REQUIRE(from != std::string::npos);
+  const std::size_t at = note.find("q_xyzw [", from);
+  REQUIRE(at != std::string::npos);
+  double q[4];
+  REQUIRE(std::sscanf(note.c_str() + at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
+  return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+}
+
+/// The angle between two rotations [deg].
+double angle_deg(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
+  return Eigen::AngleAxisd(A.transpose() * B).angle() * 180.0 / M_PI;
+}
+
 }  // namespace
 
 TEST_CASE("input checks: point times relative to the scan start are named while they last", "[estimator]") {
@@ -275,18 +291,6 @@ TEST_CASE("input checks: a yaw between T_I_R and T_I_L is named with the rotatio
     return trail::testing::run_modes(s, {mode}).runs.front().run;
   };
   auto shown_deg = [](const std::string& note) { return number_after(note, "ego-velocity lies "); };
-  auto proposed = [](const std::string& note, const std::string& which) {
-    const std::size_t at = note.find(which);
-    REQUIRE(at != std::string::npos);
-    const std::size_t q_at = note.find("q_xyzw [", at);
-    REQUIRE(q_at != std::string::npos);
-    double q[4];
-    REQUIRE(std::sscanf(note.c_str() + q_at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
-    return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
-  };
-  auto angle_deg = [](const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
-    return Eigen::AngleAxisd(A.transpose() * B).angle() * 180.0 / M_PI;
-  };
   const std::string kWarn = "warning: the radar's ego-velocity lies";
   Eigen::Matrix3d R_L, R_R, R_ok, R_Lf;
   const auto lidar_lio = run(true, 5.0, &R_L, estimator::Mode::kLio);
@@ -298,10 +302,10 @@ TEST_CASE("input checks: a yaw between T_I_R and T_I_L is named with the rotatio
   INFO(nL << "\n" << nR << "\n" << nLf);
   CHECK(shown_deg(nL) < -3.5);
   CHECK(shown_deg(nL) > -6.5);
-  CHECK(angle_deg(proposed(nL, "or T_I_L by"), R_L) < 1.5);
+  CHECK(angle_deg(proposed_rotation(nL, "or T_I_L by"), R_L) < 1.5);
   CHECK(shown_deg(nR) > 3.5);
   CHECK(shown_deg(nR) < 6.5);
-  CHECK(angle_deg(proposed(nR, "Turning T_I_R by"), R_R) < 1.5);
+  CHECK(angle_deg(proposed_rotation(nR, "Turning T_I_R by"), R_R) < 1.5);
   // The radar-IMU alignment check (the radar against the IMU's own strapdown) tells which.
   CHECK(nL.find("T_I_L is the likelier one") != std::string::npos);
   CHECK(nR.find("T_I_R is the likelier one") != std::string::npos);
@@ -335,12 +339,7 @@ TEST_CASE("input checks: a radar yaw against the IMU is named in rio from the si
   CHECK(n.find(kWarn) != std::string::npos);
   CHECK(shown_deg(n) > 3.5);
   CHECK(shown_deg(n) < 7.5);
-  const std::size_t at = n.find("q_xyzw [");
-  REQUIRE(at != std::string::npos);
-  double q[4];
-  REQUIRE(std::sscanf(n.c_str() + at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
-  const Eigen::Matrix3d R_fix = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
-  CHECK(Eigen::AngleAxisd(R_fix.transpose() * R_bad).angle() * 180.0 / M_PI < 2.0);
+  CHECK(angle_deg(proposed_rotation(n), R_bad) < 2.0);
   CHECK(notes_with(ok, "warning: the radar's ego-velocity lies") == 0);
   CHECK(std::abs(shown_deg(n_ok)) < 2.0);
   // rio has no heading check (its estimate is the radar's)
@@ -361,16 +360,6 @@ TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation 
     return run_full(s);
   };
   auto shown_deg = [](const std::string& note) { return number_after(note, "of the first 30 scans lie "); };
-  auto proposed = [](const std::string& note) {
-    const std::size_t at = note.find("q_xyzw [");
-    REQUIRE(at != std::string::npos);
-    double q[4];
-    REQUIRE(std::sscanf(note.c_str() + at, "q_xyzw [%lf, %lf, %lf, %lf]", &q[0], &q[1], &q[2], &q[3]) == 4);
-    return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
-  };
-  auto angle_deg = [](const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
-    return Eigen::AngleAxisd(A.transpose() * B).angle() * 180.0 / M_PI;
-  };
   Eigen::Matrix3d R_x, R_y, R_z, R_ok;
   const estimator::RunRecord roll = run(Eigen::Vector3d::UnitX(), 3.0, &R_x);
   const estimator::RunRecord pitch = run(Eigen::Vector3d::UnitY(), -3.0, &R_y);
@@ -380,7 +369,7 @@ TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation 
     const std::string note = note_with(*r, "T_I_L's roll or pitch looks wrong");
     INFO(note);
     CHECK(std::abs(shown_deg(note) - 3.0) < 0.7);
-    CHECK(angle_deg(proposed(note), r == &roll ? R_x : R_y) < 1.0);
+    CHECK(angle_deg(proposed_rotation(note), r == &roll ? R_x : R_y) < 1.0);
   }
   CHECK(notes_with(yaw, "T_I_L's roll or pitch looks wrong") == 0);
   CHECK(notes_with(ok, "T_I_L's roll or pitch looks wrong") == 0);
