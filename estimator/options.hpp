@@ -48,8 +48,8 @@ struct Options {
   /// [rad/s] start-up prior on b_g when the start is not still (b_g starts at 0). A still
   /// start measures b_g as the mean gyro and takes the standard error of that mean (the
   /// still gyro's spread / sqrt(samples)), at least gyro_bias_still_sigma_min and at most
-  /// this: the still period fixes the yaw rate where nothing else in the window does (a
-  /// ground-only scan under a large gamma lets the Doppler's Coriolis term pull b_g).
+  /// this: the still period fixes the yaw rate where nothing else in the window does (on
+  /// ground-only scans under a large gamma the Doppler's fit pulled b_g by 0.02 rad/s).
   double gyro_bias_prior_sigma = 0.01;
   double gyro_bias_still_sigma_min = 1e-4;  ///< [rad/s] floor of the still start's b_g prior
   double accel_bias_prior_sigma = 0.1;   ///< [m/s^2] start-up prior on b_a

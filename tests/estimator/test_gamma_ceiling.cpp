@@ -84,9 +84,8 @@ double rotation_drift_deg(const trail::testing::SimResult& res, const trail::est
 
 TEST_CASE("gamma near its ceiling: a still start's gyro bias keeps the yaw rate", "[estimator][startup]") {
   // On ground alone nothing in a window sees yaw but the gyro; with gamma ~1000 the Doppler's
-  // Coriolis coupling (lateral velocity change against the accelerometer) pulled b_g by ~0.02
-  // rad/s at the start of motion when b_g's prior was the loose not-still one (0.01 rad/s):
-  // ~1 deg/s of yaw drift. The still period measures b_g to ~2e-4 rad/s.
+  // fit pulled b_g by ~0.02 rad/s at the start of motion when b_g's prior was the loose
+  // not-still one (0.01 rad/s): ~1 deg/s of yaw drift. The still period measures b_g to ~2e-4.
   trail::testing::SimSpec spec;
   spec.scene = "airfield";
   spec.duration_s = 8.0;
