@@ -660,6 +660,7 @@ TEST_CASE("bag -> dataset directory reads back through DatasetReader", "[bag][co
   REQUIRE(ds_late.radar().size() == ds.radar().size());
   CHECK(ds_late.radar().front().t == Approx(ds.radar().front().t - 0.03).margin(1e-6).epsilon(0));
   fs::remove_all("bag_convert_late_ds");
+  fs::remove_all("bag_convert_ds");
 }
 
 TEST_CASE("bag config YAML: layouts set field names, explicit names win, typos are errors", "[bag][config]") {
