@@ -210,8 +210,7 @@ void Estimator::Impl::conclude_lidar_tilt() {
   std::vector<double> a(c.turn_L.size());
   for (int k = 0; k < 3; ++k) {
     for (std::size_t i = 0; i < a.size(); ++i) a[i] = c.turn_L[i](k);
-    std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
-    turn(k) = a[a.size() / 2];
+    turn(k) = upper_median(a);
   }
   const double tilt = turn.norm();
   constexpr double kDeg = 180.0 / M_PI;

@@ -31,12 +31,8 @@ void Estimator::Impl::conclude_radar_alignment() {
     y.push_back(r.y());
     z.push_back(r.z());
   }
-  auto median = [](std::vector<double>& v) {
-    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-    return v[v.size() / 2];
-  };
-  radar_imu_yaw = median(z);
-  radar_imu_pitch = median(y);
+  radar_imu_yaw = upper_median(std::move(z));
+  radar_imu_pitch = upper_median(std::move(y));
   radar_imu_known = true;
   const double yaw = radar_imu_yaw * 180.0 / M_PI, pitch = radar_imu_pitch * 180.0 / M_PI;
   char buf[640];
@@ -69,11 +65,7 @@ void Estimator::Impl::conclude_doppler_sign() {
   // (errors in variables). Turned far from both 0 and 180 deg, the sign votes and the scale
   // (a projection) mean nothing, and the rotation is what to name.
   double turned = 0.0;
-  if (sign_angle.size() >= std::size_t(kSignVotes / 2)) {
-    std::vector<double> a = sign_angle;
-    std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(a.size() / 2), a.end());
-    turned = a[a.size() / 2];
-  }
+  if (sign_angle.size() >= std::size_t(kSignVotes / 2)) turned = upper_median(sign_angle);
   if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
     const bool votes_void = turned > kRadarVotesVoidAngle;
     radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
@@ -109,9 +101,7 @@ void Estimator::Impl::conclude_doppler_sign() {
   // error (km/h reads 3.6x, cm/s 100x) passes the sign check, then fails the velocity gate
   // and misleads RANSAC (measured on the six scenes: 0.92-1.03 with the right unit).
   if (sign_scale.size() >= std::size_t(kSignVotes / 2)) {
-    std::vector<double> k = sign_scale;
-    std::nth_element(k.begin(), k.begin() + std::ptrdiff_t(k.size() / 2), k.end());
-    const double med = k[k.size() / 2];
+    const double med = upper_median(sign_scale);
     if (med > kDopplerScaleWarn || med < 1.0 / kDopplerScaleWarn) {
       char buf[320];
       std::snprintf(buf, sizeof buf,
@@ -318,9 +308,7 @@ void Estimator::Impl::conclude_radar_heading() {
     notes.push_back(buf);
     return;
   }
-  std::vector<double> y = c.yaw;
-  std::nth_element(y.begin(), y.begin() + std::ptrdiff_t(y.size() / 2), y.end());
-  const double m = y[y.size() / 2];
+  const double m = upper_median(c.yaw);
   const double deg = m * 180.0 / M_PI;
   if (std::abs(m) < kHeadingWarn) {
     std::snprintf(buf, sizeof buf,

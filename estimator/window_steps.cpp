@@ -76,6 +76,12 @@ void prepend_message(std::string* message, const std::string& text) {
   *message = message->empty() ? text : text + "; " + *message;
 }
 
+double upper_median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 double still_gyro_bias_sigma(const StillStats& still, double lo, double hi) {
   const double se = still.samples > 0 ? still.gyro_rms / std::sqrt(3.0 * still.samples) : hi;
   return std::clamp(std::isfinite(se) ? se : hi, lo, std::max(lo, hi));

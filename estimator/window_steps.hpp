@@ -32,6 +32,9 @@ double doppler_detection_weight(const WindowWeights& w, const Options& o, int de
 /// Prepends `text` to a diagnostics message ("text; old" or just "text").
 void prepend_message(std::string* message, const std::string& text);
 
+/// The upper median of v (element size/2 in order; 0 when empty): the input checks' verdicts.
+double upper_median(std::vector<double> v);
+
 /// The minimum of a time-offset check's cost over a symmetric lag grid, lag_k = lag0 + step
 /// k (step may be negative), k = 0 .. J.size() - 1, the middle entry being lag 0.
 struct LagMinimum {

@@ -199,3 +199,9 @@ TEST_CASE("window steps: a still start's gyro bias prior is the standard error o
   CHECK(estimator::still_gyro_bias_sigma(still, 1e-6, 1e-5) == 1e-5);
   CHECK(estimator::still_gyro_bias_sigma(estimator::StillStats{}, 1e-6, 0.01) == 0.01);
 }
+
+TEST_CASE("window steps: the input checks' median is the upper middle element", "[estimator]") {
+  CHECK(estimator::upper_median({3.0, -1.0, 2.0}) == 2.0);
+  CHECK(estimator::upper_median({4.0, 1.0, 3.0, 2.0}) == 3.0);  // even: the upper of the two
+  CHECK(estimator::upper_median({}) == 0.0);
+}
