@@ -143,8 +143,8 @@ struct Estimator::Impl {
   bool gamma_ceiling_warned = false;
   bool lidar_time_warned = false;  ///< note_lidar_point_times has written its note
   bool lidar_range_warned = false;  ///< note_lidar_point_ranges has written its note
-  // Its own strapdown from the standstill (v = 0, the spline's rotation then, the gyro after):
-  // the estimate itself could follow a wrongly signed radar.
+  // Its own strapdown from the standstill (v = 0, the spline's rotation and the biases then,
+  // the gyro after): the estimate itself could follow a wrongly signed radar.
   double sign_t0 = 0.0, sign_t = 0.0;
   Vector3d sign_v_W = Vector3d::Zero();
   Matrix3d sign_R_W = Matrix3d::Identity();
@@ -180,10 +180,10 @@ struct Estimator::Impl {
   /// Radar heading check (radar_step.cpp), in the modes that use the LiDAR: per moving frame the
   /// signed angle about the IMU's z from the spline's velocity to the radar's ego-velocity
   /// (fitted to the detections the velocity gate kept), both brought to the IMU frame through
-  /// T_I_R. The estimated velocity follows the
-  /// LiDAR's map, so a median away from zero is a yaw disagreement between T_I_R and T_I_L,
-  /// which the 3-d angle of the sign check (the Doppler's elevation noise: 2.7-5.9 deg with
-  /// the right rotation) cannot resolve below 10 deg.
+  /// T_I_R. The estimated velocity follows the LiDAR's map, so a median away from zero is a
+  /// yaw disagreement between T_I_R and T_I_L, which the 3-d angle of the sign check (the
+  /// Doppler's elevation noise: 2.7-5.9 deg with the right rotation) cannot resolve below 10
+  /// deg.
   struct HeadingCheck {
     std::vector<double> yaw;  ///< [rad] per frame
     int ground_only = 0;      ///< of those frames, after a window with d = 2 (no horizontal geometry)
