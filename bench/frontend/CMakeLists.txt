@@ -1,4 +1,4 @@
 add_executable(trail_bench_frontend bench_frontend.cpp)
 trail_configure_target(trail_bench_frontend)
 target_include_directories(trail_bench_frontend PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(trail_bench_frontend PRIVATE trail_frontend benchmark::benchmark benchmark::benchmark_main)
+target_link_libraries(trail_bench_frontend PRIVATE trail_frontend trail_sensors benchmark::benchmark benchmark::benchmark_main)

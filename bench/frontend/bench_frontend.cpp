@@ -4,9 +4,12 @@
 
 #include <memory>
 #include <random>
+#include <string>
 
 #include "frontend/frontend.hpp"
 #include "frontend/synthetic.hpp"
+#include "sensors/scene.hpp"
+#include "sensors/simulator.hpp"
 
 using namespace trail::frontend;
 namespace syn = trail::frontend::testing;
@@ -140,6 +143,51 @@ void BM_ScanNormals(benchmark::State& state) {
   state.counters["normals"] = double(normals) / double(std::max<std::size_t>(calls, 1));
 }
 BENCHMARK(BM_ScanNormals)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+/// As BM_ScanNormals on the simulator's scans (tunnel, arg 0; open_field, arg 1): 32
+/// consecutive walking scans, cropped and voxel-filtered as the estimator does (0.5-60 m,
+/// 0.2 m), strided to 2500 support points. A scan-frame stand-in for the estimator's
+/// deskewed support (the gait moves points by millimetres within a scan).
+void BM_ScanNormalsSim(benchmark::State& state) {
+  const char* scene_name = state.range(0) == 0 ? "tunnel" : "open_field";
+  trail::sensors::Scene scene;
+  std::string error;
+  if (!trail::sensors::load_scene_preset(scene_name, &scene, &error)) {
+    state.SkipWithError(error.c_str());
+    return;
+  }
+  trail::sensors::SimOptions so;
+  so.seed = 1;
+  trail::sensors::Simulator sim(scene, so);
+  PreprocessOptions po;
+  po.min_range_m = 0.5;
+  po.max_range_m = 60.0;
+  po.voxel_m = 0.2;
+  std::vector<std::vector<Eigen::Vector3f>> scans;
+  trail::sensors::SimChunk chunk;
+  while (scans.size() < 32 && sim.next(&chunk)) {
+    if (chunk.t_begin < 6.0) continue;  // past the standstill and the speed ramp
+    const auto pre = preprocess(chunk.scan.points, po);
+    const std::size_t m = capCount(pre.size(), 2500);
+    std::vector<Eigen::Vector3f> f;
+    for (std::size_t i = 0; i < m; ++i) f.push_back(pre[capIndex(i, pre.size(), m)].p_L);
+    scans.push_back(std::move(f));
+  }
+  NormalOptions no;
+  no.max_samples = 300;
+  no.max_support_points = 2500;
+  ScanNormalEstimator est;
+  std::size_t i = 0, normals = 0, calls = 0;
+  for (auto _ : state) {
+    const ScanNormals& sn = est.run(scans[i], no, 1);
+    benchmark::DoNotOptimize(diagnoseDegeneracy(sn.normals).d);
+    normals += sn.normals.size();
+    ++calls;
+    i = (i + 1) % scans.size();
+  }
+  state.counters["normals"] = double(normals) / double(std::max<std::size_t>(calls, 1));
+}
+BENCHMARK(BM_ScanNormalsSim)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_Reweight(benchmark::State& state) {
   Degeneracy dg;
