@@ -106,6 +106,17 @@ std::vector<ScanResult> Estimator::finish() {
   I.conclude_radar_heading();
   I.conclude_lidar_tilt();
   I.conclude_lidar_time_offset();
+  if (I.eiv_frames_capped > 0) {
+    char buf[400];
+    std::snprintf(buf, sizeof buf,
+                  "warning: doppler_los_sigma: the errors-in-variables correction was capped in %lld of %lld radar frames "
+                  "(at most half of a frame's Doppler information is removed in any direction; beyond that "
+                  "the cost turns indefinite): the LOS sigmas (%.1f deg elevation, %.1f deg azimuth) rival the "
+                  "frames' angular spread",
+                  static_cast<long long>(I.eiv_frames_capped), static_cast<long long>(I.eiv_frames),
+                  I.opt.doppler_los_sigma_el_rad * 180.0 / M_PI, I.opt.doppler_los_sigma_az_rad * 180.0 / M_PI);
+    I.notes.push_back(buf);
+  }
   // Radar frames came but not one fell inside a window: the radar's stamps are on another
   // clock (or offset by far more than a window), and every window ran without radar.
   if (I.opt.mode != Mode::kLio && I.counters.radar_frames_used == 0 && std::isfinite(I.first_radar_t) &&

@@ -347,6 +347,15 @@ struct Estimator::Impl {
     frontend::RadarFilterResult filtered;
     std::vector<sensors::RadarFrame> frames;  ///< the window's radar frames
   } radar_scratch;
+  /// Options::doppler_los_sigma_*: one frame's lines of sight and weights (reused), and the
+  /// frames whose errors-in-variables correction had to be capped (los_correction_share),
+  /// each frame counted once; finish() notes them.
+  struct EivScratch {
+    std::vector<Eigen::Vector3d> l;
+    std::vector<double> w;
+  } eiv_scratch;
+  double eiv_last_frame_t = -std::numeric_limits<double>::infinity();
+  std::int64_t eiv_frames = 0, eiv_frames_capped = 0;
   struct WeightsScratch {
     std::vector<Eigen::Vector3d> los;
     frontend::RadarWeights weights;

@@ -41,7 +41,10 @@ struct Options {
   /// Line-of-sight angle noise of the radar [rad] (elevation, azimuth): with either > 0 each
   /// Doppler term gets the errors-in-variables correction -w v_R^T Sigma_l v_R (see
   /// window.cpp), which removes the bias a noisy LOS puts into the fitted velocity along the
-  /// radar's narrow axis. 0 = the paper's model (the LOS taken as exact).
+  /// radar's narrow axis. 0 = the paper's model (the LOS taken as exact). Per frame at most
+  /// half of the Doppler information in any direction is removed (los_correction_share);
+  /// sigmas that would remove more (elevation ~10 deg on a +-15 deg field) are capped there,
+  /// with a warning in notes().
   double doppler_los_sigma_el_rad = 0.0;
   double doppler_los_sigma_az_rad = 0.0;
   double lidar_huber_scale = 2.0;    ///< Huber loss scale [LiDAR sigmas]

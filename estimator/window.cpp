@@ -210,6 +210,27 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     for (std::size_t f0 = 0, f1 = 0; f0 < w.dop.size(); f0 = f1) {
       while (f1 < w.dop.size() && w.dop[f1].t == w.dop[f0].t) ++f1;
       const double w_d = doppler_detection_weight(weights, opt, int(f1 - f0));
+      double eiv_share = 1.0;
+      if (eiv) {
+        // At most half of the frame's information in any direction may go (see
+        // los_correction_share): beyond that the correction would turn the cost indefinite.
+        constexpr double kMaxLosCorrection = 0.5;
+        std::vector<Vector3d>& l = eiv_scratch.l;
+        std::vector<double>& wl = eiv_scratch.w;
+        l.clear();
+        wl.clear();
+        for (std::size_t j = f0; j < f1; ++j) {
+          l.push_back(w.dop[j].l_R);
+          wl.push_back(w_d * (doppler_scale ? (*doppler_scale)[j] : 1.0));
+        }
+        eiv_share = los_correction_share(l, wl, opt.doppler_los_sigma_el_rad, opt.doppler_los_sigma_az_rad,
+                                         kMaxLosCorrection);
+        if (w.dop[f0].t > eiv_last_frame_t) {  // each frame counted once (the window builds several problems)
+          eiv_last_frame_t = w.dop[f0].t;
+          ++eiv_frames;
+          if (eiv_share < 1.0) ++eiv_frames_capped;
+        }
+      }
       for (std::size_t j = f0; j < f1; ++j) {
         const int s = traj->rot.segment(w.dop[j].t).s;
         const double sc = doppler_scale ? (*doppler_scale)[j] : 1.0;
@@ -226,10 +247,11 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         // Sigma_l = s_el^2 e_el e_el^T + s_az^2 cos^2(el) e_az e_az^T; each term enters as a
         // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
         // negative weight, so no new Jacobian is needed.
+        if (!(eiv_share > 0.0)) continue;
         for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
                                                       opt.doppler_los_sigma_az_rad))
           P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()), all.data(), all.size(),
-                         solver::ResidualWeight(w_d, -sc));
+                         solver::ResidualWeight(w_d, -sc * eiv_share));
       }
     }
   }

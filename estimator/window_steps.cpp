@@ -7,6 +7,8 @@
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
+#include <Eigen/Eigenvalues>
+
 #include "frontend/radar_filter.hpp"
 #include "spline/so3.hpp"
 
@@ -26,6 +28,27 @@ std::vector<Eigen::Vector3d> los_noise_directions(const Eigen::Vector3d& l_R, do
 
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
+
+double los_correction_share(const std::vector<Vector3d>& l, const std::vector<double>& w, double sigma_el,
+                            double sigma_az, double max_fraction) {
+  Matrix3d A = Matrix3d::Zero(), C = Matrix3d::Zero();
+  for (std::size_t j = 0; j < l.size() && j < w.size(); ++j) {
+    A.noalias() += w[j] * l[j] * l[j].transpose();
+    for (const Vector3d& u : los_noise_directions(l[j], sigma_el, sigma_az)) C.noalias() += w[j] * u * u.transpose();
+  }
+  if (!(C.trace() > 0.0)) return 1.0;  // nothing to correct
+  Eigen::SelfAdjointEigenSolver<Matrix3d> ea(A);
+  const double a_max = ea.eigenvalues()(2);
+  if (!(a_max > 0.0) || !(ea.eigenvalues()(0) > 1e-9 * a_max)) return 0.0;
+  // C x = mu A x  <=>  (A^-1/2 C A^-1/2) y = mu y.
+  const Matrix3d S = ea.eigenvectors() * ea.eigenvalues().cwiseInverse().cwiseSqrt().asDiagonal() *
+                     ea.eigenvectors().transpose();
+  const Matrix3d M = S * C * S;
+  Eigen::SelfAdjointEigenSolver<Matrix3d> em(0.5 * (M + M.transpose()), Eigen::EigenvaluesOnly);
+  const double mu = em.eigenvalues()(2);
+  if (!(mu > 0.0)) return 1.0;
+  return std::min(1.0, max_fraction / mu);
+}
 
 WindowWeights nominal_weights(const Options& o, const sensors::Calibration& c) {
   WindowWeights w;

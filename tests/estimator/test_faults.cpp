@@ -126,3 +126,34 @@ TEST_CASE("odometry: on the tunnel the adaptive weighting beats fixed weights",
   CHECK(full < 0.85 * fixed);  // the stated margin: at least 15 % lower ATE
   CHECK(full < 0.12);          // 0.2 % of the 62 m path
 }
+
+// Options::doppler_los_sigma_*: an elevation sigma that rivals the radar's +-15 deg field
+// made the full errors-in-variables correction indefinite, and the estimate ran off by
+// hundreds of metres with no scan failed. Capped per frame, the run stays accurate and a
+// warning says the correction was limited; the simulator's own sigmas (4 / 1 deg) need no cap.
+TEST_CASE("faults: an oversized LOS-noise correction is capped, not followed off the map",
+          "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 8.0;
+  auto with_sigma = [](double el_deg) {
+    estimator::Options o;
+    o.doppler_los_sigma_el_rad = el_deg * M_PI / 180.0;
+    o.doppler_los_sigma_az_rad = 1.0 * M_PI / 180.0;
+    return o;
+  };
+  auto capped_note = [](const estimator::RunRecord& run) {
+    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
+      return n.rfind("warning: doppler_los_sigma: the errors-in-variables correction was capped", 0) == 0;
+    });
+  };
+  const auto big = run_modes(spec, {Mode::kFull}, with_sigma(12.0));
+  const auto& run = big.get(Mode::kFull);
+  testing::check_complete(run.run);
+  REQUIRE(run.metrics.ok);
+  INFO("ATE with sigma_el 12 deg " << run.metrics.ate_rmse_m);
+  CHECK(run.metrics.ate_rmse_m < 0.02);
+  CHECK(capped_note(run.run) == 1);
+  const auto right = run_modes(spec, {Mode::kFull}, with_sigma(4.0));
+  CHECK(capped_note(right.get(Mode::kFull).run) == 0);
+}

@@ -3,6 +3,8 @@
 
 #include <random>
 
+#include <Eigen/Eigenvalues>
+
 #include "estimator/window_steps.hpp"
 #include "solver/solver.hpp"
 #include "spline/so3.hpp"
@@ -115,6 +117,60 @@ TEST_CASE("window steps: LOS-noise correction removes the errors-in-variables Do
   CHECK(std::abs(plain.z() - v_true.z()) > 0.03);      // attenuated by ~20 %
   CHECK(std::abs(corrected.z() - v_true.z()) < 0.01);  // within ~4 standard errors
   CHECK((corrected - v_true).norm() < 0.5 * (plain - v_true).norm());
+}
+
+// The correction removes sum w Sigma_l from a frame's information sum w l l^T: where the
+// LOS sigmas rival the lines' spread (the radar's narrow elevation) the difference turns
+// indefinite, and the share keeps it at >= (1 - max_fraction) of the information.
+TEST_CASE("window steps: the LOS-noise correction's share keeps a frame's information positive",
+          "[window_steps]") {
+  const double deg = M_PI / 180.0;
+  std::mt19937_64 rng(9);
+  auto frame = [&](double el_half_deg, int n) {
+    std::uniform_real_distribution<double> az_u(-M_PI / 3, M_PI / 3), el_u(-el_half_deg * deg, el_half_deg * deg);
+    std::vector<Eigen::Vector3d> l;
+    for (int j = 0; j < n; ++j) {
+      const double az = az_u(rng), el = el_u(rng);
+      l.emplace_back(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    }
+    return l;
+  };
+  auto info = [](const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w, double s_el, double s_az,
+                 double share) {
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero(), C = Eigen::Matrix3d::Zero();
+    for (std::size_t j = 0; j < l.size(); ++j) {
+      A += w[j] * l[j] * l[j].transpose();
+      for (const auto& u : estimator::los_noise_directions(l[j], s_el, s_az)) C += w[j] * u * u.transpose();
+    }
+    return std::pair<Eigen::Matrix3d, Eigen::Matrix3d>(A, A - share * C);
+  };
+  const auto wide = frame(15.0, 120);
+  const std::vector<double> w(120, 100.0);
+  // The simulated radar's sigmas (4 / 1 deg) on a +-15 deg field: nothing to cap.
+  CHECK(estimator::los_correction_share(wide, w, 4.0 * deg, 1.0 * deg, 0.5) == 1.0);
+  // No sigma: nothing to correct.
+  CHECK(estimator::los_correction_share(wide, w, 0.0, 0.0, 0.5) == 1.0);
+  // 10 and 15 deg of elevation noise on that field: the full correction is indefinite, the
+  // share leaves at least half of the information in every direction.
+  for (double s_el : {10.0 * deg, 15.0 * deg}) {
+    const auto [A, full] = info(wide, w, s_el, 1.0 * deg, 1.0);
+    CHECK(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(full).eigenvalues()(0) < 0.0);
+    const double share = estimator::los_correction_share(wide, w, s_el, 1.0 * deg, 0.5);
+    CHECK(share > 0.0);
+    CHECK(share < 1.0);
+    const auto [A2, capped] = info(wide, w, s_el, 1.0 * deg, share);
+    // capped - 0.5 A is PSD with its smallest eigenvalue at ~0 (the bound is tight).
+    const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(capped - 0.5 * A2).eigenvalues();
+    CHECK(ev(0) > -1e-9 * A2.trace());
+    CHECK(ev(0) < 1e-6 * A2.trace());
+  }
+  // Weights scale A and C alike: the share does not depend on them.
+  const std::vector<double> w2(120, 7.0);
+  CHECK(estimator::los_correction_share(wide, w2, 12.0 * deg, 1.0 * deg, 0.5) ==
+        Approx(estimator::los_correction_share(wide, w, 12.0 * deg, 1.0 * deg, 0.5)));
+  // Two lines of sight span no 3-d velocity: no correction at all.
+  const std::vector<Eigen::Vector3d> two(wide.begin(), wide.begin() + 2);
+  CHECK(estimator::los_correction_share(two, {100.0, 100.0}, 4.0 * deg, 1.0 * deg, 0.5) == 0.0);
 }
 
 TEST_CASE("window steps: the per-frame Doppler floor saturates a frame's total weight",
