@@ -111,6 +111,9 @@ struct RunCounters {
   /// agrees with the IMU-propagated radar velocity as configured, or only with the sign flipped.
   std::int64_t doppler_sign_agree = 0, doppler_sign_flipped = 0;
   std::int64_t scans_processed = 0, scans_failed = 0;
+  /// Windows whose sensors delivered plenty but none of it fitted the estimate (LiDAR points
+  /// without plane matches, radar detections without gate inliers): see Estimator::notes().
+  std::int64_t scans_unfit = 0;
 };
 
 class Estimator {

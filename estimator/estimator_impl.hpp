@@ -384,6 +384,18 @@ struct Estimator::Impl {
   /// (flat ground alone), and at that gain the Doppler terms claim far more than their noise
   /// allows; the fitted noise can drift the yaw-rate bias (README, airfield).
   void warn_gamma_ceiling(const ScanDiagnostics& diag);
+  /// Divergence watch: a window is unfit when a sensor the mode uses delivered plenty and
+  /// (nearly) none of it fitted the estimate: the LiDAR at least 10 x min_plane_matches
+  /// points on a non-empty map and fewer than min_plane_matches matches, or the radar at
+  /// least 4 x min_radar_inliers detections and fewer than min_radar_inliers inliers.
+  /// Counted in counters.scans_unfit; kUnfitWindows of the last kUnfitSpan windows unfit
+  /// give one warning in notes() (the estimate has most likely left the data).
+  void track_fit(bool first, bool lidar_possible, const ScanDiagnostics& diag);
+  static constexpr int kUnfitSpan = 20, kUnfitWindows = 10;
+  std::uint32_t unfit_mask = 0;  ///< bit i: the window i windows back was unfit
+  std::array<double, kUnfitSpan> unfit_t{};  ///< those windows' end times (ring)
+  int unfit_pos = 0;
+  bool unfit_warned = false;
   /// Start-up: a note when the still accelerometer's magnitude is off the calibration's
   /// gravity by more than kGravityTolerance (relative).
   void check_gravity_magnitude(double mean_acc_norm);

@@ -55,6 +55,34 @@ void Estimator::Impl::warn_gamma_ceiling(const ScanDiagnostics& diag) {
   notes.push_back(buf);
 }
 
+void Estimator::Impl::track_fit(bool first, bool lidar_possible, const ScanDiagnostics& diag) {
+  if (first) return;
+  const bool lidar_unfit = opt.mode != Mode::kRio && lidar_possible &&
+                           diag.lidar_points >= 10 * opt.min_plane_matches && diag.plane_matches < opt.min_plane_matches;
+  const bool radar_unfit = opt.mode != Mode::kLio && diag.radar_points >= 4 * opt.min_radar_inliers &&
+                           diag.radar_inliers < opt.min_radar_inliers;
+  const bool unfit = lidar_unfit || radar_unfit;
+  if (unfit) ++counters.scans_unfit;
+  unfit_mask = ((unfit_mask << 1) | (unfit ? 1u : 0u)) & ((1u << kUnfitSpan) - 1u);
+  unfit_t[std::size_t(unfit_pos)] = diag.t;
+  unfit_pos = (unfit_pos + 1) % kUnfitSpan;
+  if (unfit_warned || __builtin_popcount(unfit_mask) < kUnfitWindows) return;
+  unfit_warned = true;
+  // The oldest unfit window of the span: bit i is i windows back.
+  int back = kUnfitSpan - 1;
+  while (back > 0 && !(unfit_mask & (1u << back))) --back;
+  const double t0 = unfit_t[std::size_t((unfit_pos - 1 - back + 2 * kUnfitSpan) % kUnfitSpan)];
+  char buf[600];
+  std::snprintf(buf, sizeof buf,
+                "warning: the estimate no longer fits the measurements: %d of the last %d windows (from t = %.2f "
+                "s) kept (nearly) none of the data they had (now: LiDAR %d points, %d plane matches; radar %d "
+                "detections, %d inliers): it has most likely diverged (an IMU fault, a wrong calibration or "
+                "option), and its poses from there on, and the input checks' verdicts, are not to be trusted",
+                __builtin_popcount(unfit_mask), kUnfitSpan, t0, diag.lidar_points, diag.plane_matches,
+                diag.radar_points, diag.radar_inliers);
+  notes.push_back(buf);
+}
+
 // 7. Joint solve: IMU + Doppler + point-to-plane + bias + prior. Re-association after a
 // round moves only the points whose world position moved more than reassociation_move_m
 // since they were last associated: the others keep their plane. A round whose matches all

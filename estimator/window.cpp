@@ -550,6 +550,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   diag.plane_matches = matches;
   const bool lidar_on = matches > 0;
   classify_window(opt, first, lidar_on, radar_on, &diag);
+  track_fit(first, L.possible, diag);
   if (scan) {
     note_lidar_point_times(*scan, t_a, t_b, &diag);
     note_lidar_point_ranges(*scan, &diag);

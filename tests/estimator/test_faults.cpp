@@ -157,3 +157,33 @@ TEST_CASE("faults: an oversized LOS-noise correction is capped, not followed off
   const auto right = run_modes(spec, {Mode::kFull}, with_sigma(4.0));
   CHECK(capped_note(right.get(Mode::kFull).run) == 0);
 }
+
+// An accelerometer that reads ten times the truth from 4 s on: the IMU-propagated
+// prediction leaves the radar's gate and the map's reach, the windows keep (nearly) none of
+// the data they have, and the run says the estimate has diverged instead of going on
+// quietly. The clean run has no unfit window.
+TEST_CASE("faults: a diverging estimate is reported as no longer fitting the measurements",
+          "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 9.0;
+  auto diverged_note = [](const estimator::RunRecord& run) {
+    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
+      return n.rfind("warning: the estimate no longer fits the measurements", 0) == 0;
+    });
+  };
+  const auto clean = run_modes(spec, {Mode::kFull});
+  CHECK(clean.get(Mode::kFull).run.counters.scans_unfit == 0);
+  CHECK(diverged_note(clean.get(Mode::kFull).run) == 0);
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu)
+      if (s.t >= 4.0) s.acc *= 10.0;
+  };
+  const auto bad = run_modes(spec, {Mode::kFull});
+  const auto& run = bad.get(Mode::kFull).run;
+  INFO("unfit windows " << run.counters.scans_unfit << " of " << run.results.size());
+  CHECK(run.counters.scans_unfit >= 10);
+  CHECK(diverged_note(run) == 1);
+  for (const auto& r : run.results)  // the run still yields a pose per scan after start-up
+    if (r.diag.status != "startup") CHECK(r.has_pose);
+}
