@@ -109,6 +109,8 @@ inline void check_complete(const estimator::RunRecord& run) {
     if (r.has_pose) CHECK(r.T_W_I.t.allFinite());
   }
   CHECK(run.counters.scans_failed == 0);
+  // A completed run has not diverged: no divergence warning (Estimator::Impl::track_fit).
+  for (const auto& n : run.notes) CHECK(n.rfind("warning: the estimate no longer fits", 0) != 0);
 }
 
 }  // namespace trail::testing
