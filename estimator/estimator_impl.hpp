@@ -149,6 +149,11 @@ struct Estimator::Impl {
   Vector3d sign_v_W = Vector3d::Zero();
   Matrix3d sign_R_W = Matrix3d::Identity();
   Vector3d sign_bg = Vector3d::Zero(), sign_ba = Vector3d::Zero();  ///< biases at the restart
+  /// The current standstill's accelerometer: sum and count of its samples (reset when motion
+  /// ends a standstill). The strapdown's b_a makes it read zero acceleration there.
+  Vector3d sign_still_acc = Vector3d::Zero();
+  std::int64_t sign_still_n = 0;
+  bool sign_still_open = false;  ///< the last frame restarted the strapdown (a standstill goes on)
   /// Per decided sign-check frame, |v_fit . v| / |v|^2 with v the spline's radar velocity: the Doppler's scale.
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.

@@ -42,16 +42,22 @@ void Estimator::Impl::conclude_radar_alignment() {
                   "warning: the radar's ego-velocity lies %+.1f deg about the IMU's z from the IMU's own strapdown "
                   "velocity (median over %zu frames of the first %.0f s of motion; a right rotation reads within 2.5): "
                   "T_I_R's yaw looks off by that much; turned by %+.1f deg about the IMU's z it is q_xyzw [%.6f, "
-                  "%.6f, %.6f, %.6f] (pitch about the IMU's y reads %+.1f, which the Doppler's elevation noise "
-                  "biases by a few degrees)",
+                  "%.6f, %.6f, %.6f] (pitch about the IMU's y reads %+.1f, not judged: see the README)",
                   yaw, sign_turn_I.size(), kAlignHorizon, -yaw, q.x(), q.y(), q.z(), q.w(), pitch);
   } else {
+    // The pitch is reported with the turn that would null it, not judged: the Doppler's
+    // elevation noise biases it by an amount that depends on the radar (on the simulated
+    // radar, pitched 20 deg down with 4 deg of elevation noise, a right rotation reads +0.9 to
+    // +5.6 and a pitch error p about p + 3.5; the real recording reads -7.2, and the +8.7 deg
+    // turn that levels its trajectory reads -0.9).
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(-radar_imu_pitch, Vector3d::UnitY()) * T_I_R.R);
     std::snprintf(buf, sizeof buf,
                   "ok: radar-IMU alignment check: the radar's ego-velocity lies %+.1f deg about the IMU's z and "
                   "%+.1f about its y from the IMU's own strapdown velocity (median over %zu frames of the first "
-                  "%.0f s of motion): T_I_R's yaw fits (its pitch, which the Doppler's elevation noise biases by a "
-                  "few degrees, is not judged)",
-                  yaw, pitch, sign_turn_I.size(), kAlignHorizon);
+                  "%.0f s of motion): T_I_R's yaw fits; its pitch is not judged (the Doppler's elevation noise "
+                  "biases it by a few degrees; see the README): turned by %+.1f deg about the IMU's y, T_I_R "
+                  "would read 0 there, q_xyzw [%.6f, %.6f, %.6f, %.6f]",
+                  yaw, pitch, sign_turn_I.size(), kAlignHorizon, -pitch, q.x(), q.y(), q.z(), q.w());
   }
   notes.push_back(buf);
 }
@@ -139,17 +145,36 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f, const Vec
   const auto first = std::upper_bound(imu.begin(), imu.end(), sign_t,
                                       [](double t, const sensors::ImuSample& m) { return t < m.t; });
   bool imu_still = true;
-  for (auto it = first; it != imu.end() && it->t <= f.t; ++it)
+  Vector3d acc_sum = Vector3d::Zero();
+  std::int64_t acc_n = 0;
+  for (auto it = first; it != imu.end() && it->t <= f.t; ++it) {
     imu_still = imu_still && (it->gyro - sign_bg).norm() < opt.still_max_gyro_rads &&
                 std::abs(it->acc.norm() - g_W.norm()) < kStillAcc;
+    acc_sum += it->acc;
+    ++acc_n;
+  }
   if (traj->pos.velocity(f.t).norm() < kStillSpeed && imu_still) {
     sign_v_W.setZero();
     sign_R_W = traj->rot.rotation(f.t);
     sign_bg = bg;
-    sign_ba = ba;
+    // b_a from the standstill's own accelerometer, so that with this rotation the strapdown
+    // starts at zero acceleration: acc = R^T (a - g) + b_a with a = 0. The estimate's b_a need
+    // not fit its rotation there (a horizontal b_a and a tilt look alike at rest, and the
+    // window's IMU terms carry a 0.25 m/s^2 model floor): in lio on park it sat 0.07 m/s^2
+    // off, which over 3 s turned the strapdown's velocity by 5-6 deg (the radar-IMU
+    // alignment check then misread a right T_I_R).
+    if (!sign_still_open) {
+      sign_still_acc.setZero();
+      sign_still_n = 0;
+    }
+    sign_still_acc += acc_sum;
+    sign_still_n += acc_n;
+    sign_ba = sign_still_n > 0 ? Vector3d(sign_still_acc / double(sign_still_n) + sign_R_W.transpose() * g_W) : ba;
+    sign_still_open = true;
     sign_t0 = sign_t = f.t;
     return;
   }
+  sign_still_open = false;
   if (f.t - sign_t0 > kHorizon) {
     conclude_doppler_sign();
     return;

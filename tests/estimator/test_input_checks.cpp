@@ -346,6 +346,34 @@ TEST_CASE("input checks: a radar yaw against the IMU is named in rio from the si
   CHECK(notes_with(ok, "radar heading check") == 0);
 }
 
+// The strapdown's b_a comes from the standstill's own accelerometer: the estimate's b_a need
+// not fit its rotation at rest (lio on park sat 0.07 m/s^2 off, and over 3 s the strapdown
+// turned by 5-6 deg: a right T_I_R was named as turned). Every mode now reads it alike. The
+// pitch is reported with the turn that would null it.
+TEST_CASE("input checks: the radar-IMU alignment reads a right T_I_R alike in lio, full and rio",
+          "[estimator]") {
+  SimSpec s = spec("park", 2, 9.0, 4000);
+  Eigen::Matrix3d R_I_R;
+  s.calibration_edit = [&](sensors::Calibration& c) { R_I_R = c.T_I_R.R; };
+  const auto res =
+      trail::testing::run_modes(s, {estimator::Mode::kLio, estimator::Mode::kFull, estimator::Mode::kRio});
+  for (const auto& m : res.runs) {
+    const std::string n = note_with(m.run, "ok: radar-IMU alignment check");
+    INFO(estimator::to_string(m.mode) << ": " << n);
+    REQUIRE(!n.empty());
+    CHECK(notes_with(m.run, "from the IMU's own strapdown velocity (median") == 1);  // the ok note only
+    CHECK(std::abs(number_after(n, "ego-velocity lies ")) < 2.0);
+    const double pitch = number_after(n, "deg about the IMU's z and ");
+    // The simulated radar's elevation noise biases the pitch by +1..+6 deg.
+    CHECK(pitch > 0.0);
+    CHECK(pitch < 7.0);
+    // The proposed rotation is T_I_R turned by -pitch about the IMU's y.
+    const Eigen::Matrix3d R_null =
+        Eigen::AngleAxisd(-pitch * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() * R_I_R;
+    CHECK(angle_deg(proposed_rotation(n), R_null) < 0.1);
+  }
+}
+
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
   // The estimator's T_I_L turned 3 deg about the LiDAR's x (roll) or y (pitch): the level
   // surfaces of the first scans lie that far off the IMU's vertical, and the rotation the
