@@ -335,6 +335,17 @@ void Estimator::Impl::conclude_radar_heading() {
   }
   const double m = upper_median(c.yaw);
   const double deg = m * 180.0 / M_PI;
+  // Judged on kHeadingFrames frames only: a run that ends sooner has its first seconds of
+  // motion, the speed ramp among them, where a right calibration read up to +1.7 deg (park,
+  // lio, 9 s, 44 frames; +0.1 to +1.7 over six scenes x 3 seeds x {lio, full}).
+  if (c.yaw.size() < kHeadingFrames && std::abs(m) >= kHeadingWarn) {
+    std::snprintf(buf, sizeof buf,
+                  "radar heading check: the radar's ego-velocity lies %+.2f deg about the IMU's z from the "
+                  "estimated velocity (median over %zu moving frames, fewer than the %zu it judges on): not judged",
+                  deg, c.yaw.size(), kHeadingFrames);
+    notes.push_back(buf);
+    return;
+  }
   if (std::abs(m) < kHeadingWarn) {
     std::snprintf(buf, sizeof buf,
                   "ok: radar heading check: the radar's ego-velocity lies %+.2f deg about the IMU's z from the "
