@@ -114,20 +114,17 @@ void BM_NormalsDiagnosis(benchmark::State& state) {
 }
 BENCHMARK(BM_NormalsDiagnosis)->Unit(benchmark::kMillisecond);
 
-/// The estimator's scan normals (NormalOptions as the estimator sets them: <= 300 samples,
-/// <= 2500 support points) over 32 different rooms in turn (arg 1), or one room repeated
-/// (arg 0). Repeating one input lets the branch predictor learn the kNN's comparisons; the
-/// estimator never sees a scan twice, so the cycled figure is the one to quote.
-void BM_ScanNormals(benchmark::State& state) {
-  const bool cycle = state.range(0) != 0;
-  std::vector<std::vector<Eigen::Vector3f>> scans;
-  for (unsigned s = 0; s < (cycle ? 32u : 1u); ++s) {
-    const auto pre = preprocess(rawScan(1000 + s), PreprocessOptions{});
-    const std::size_t m = capCount(pre.size(), 2500);
-    std::vector<Eigen::Vector3f> f;
-    for (std::size_t i = 0; i < m; ++i) f.push_back(pre[capIndex(i, pre.size(), m)].p_L);
-    scans.push_back(std::move(f));
-  }
+/// A preprocessed scan strided to the estimator's 2500 normal-support points.
+std::vector<Eigen::Vector3f> normalSupport(const std::vector<trail::sensors::LidarPoint>& pre) {
+  const std::size_t m = capCount(pre.size(), 2500);
+  std::vector<Eigen::Vector3f> f;
+  for (std::size_t i = 0; i < m; ++i) f.push_back(pre[capIndex(i, pre.size(), m)].p_L);
+  return f;
+}
+
+/// The estimator's scan normals (NormalOptions as it sets them: <= 300 samples, <= 2500
+/// support points, one thread) on the scans in turn; counter: normals per scan.
+void runScanNormals(benchmark::State& state, const std::vector<std::vector<Eigen::Vector3f>>& scans) {
   NormalOptions no;
   no.max_samples = 300;
   no.max_support_points = 2500;
@@ -142,12 +139,23 @@ void BM_ScanNormals(benchmark::State& state) {
   }
   state.counters["normals"] = double(normals) / double(std::max<std::size_t>(calls, 1));
 }
+
+/// Scan normals over 32 different rooms in turn (arg 1), or one room repeated (arg 0).
+/// Repeating one input lets the branch predictor learn the kNN's comparisons; the estimator
+/// never sees a scan twice, so the cycled figure is the one to quote.
+void BM_ScanNormals(benchmark::State& state) {
+  const bool cycle = state.range(0) != 0;
+  std::vector<std::vector<Eigen::Vector3f>> scans;
+  for (unsigned s = 0; s < (cycle ? 32u : 1u); ++s)
+    scans.push_back(normalSupport(preprocess(rawScan(1000 + s), PreprocessOptions{})));
+  runScanNormals(state, scans);
+}
 BENCHMARK(BM_ScanNormals)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
-/// As BM_ScanNormals on the simulator's scans (tunnel, arg 0; open_field, arg 1): 32
-/// consecutive walking scans, cropped and voxel-filtered as the estimator does (0.5-60 m,
-/// 0.2 m), strided to 2500 support points. A scan-frame stand-in for the estimator's
-/// deskewed support (the gait moves points by millimetres within a scan).
+/// Scan normals on the simulator's scans (tunnel, arg 0; open_field, arg 1): 32 consecutive
+/// walking scans, cropped and voxel-filtered as the estimator does (0.5-60 m, 0.2 m). A
+/// scan-frame stand-in for the estimator's deskewed support (the gait moves points by
+/// millimetres within a scan).
 void BM_ScanNormalsSim(benchmark::State& state) {
   const char* scene_name = state.range(0) == 0 ? "tunnel" : "open_field";
   trail::sensors::Scene scene;
@@ -165,27 +173,9 @@ void BM_ScanNormalsSim(benchmark::State& state) {
   po.voxel_m = 0.2;
   std::vector<std::vector<Eigen::Vector3f>> scans;
   trail::sensors::SimChunk chunk;
-  while (scans.size() < 32 && sim.next(&chunk)) {
-    if (chunk.t_begin < 6.0) continue;  // past the standstill and the speed ramp
-    const auto pre = preprocess(chunk.scan.points, po);
-    const std::size_t m = capCount(pre.size(), 2500);
-    std::vector<Eigen::Vector3f> f;
-    for (std::size_t i = 0; i < m; ++i) f.push_back(pre[capIndex(i, pre.size(), m)].p_L);
-    scans.push_back(std::move(f));
-  }
-  NormalOptions no;
-  no.max_samples = 300;
-  no.max_support_points = 2500;
-  ScanNormalEstimator est;
-  std::size_t i = 0, normals = 0, calls = 0;
-  for (auto _ : state) {
-    const ScanNormals& sn = est.run(scans[i], no, 1);
-    benchmark::DoNotOptimize(diagnoseDegeneracy(sn.normals).d);
-    normals += sn.normals.size();
-    ++calls;
-    i = (i + 1) % scans.size();
-  }
-  state.counters["normals"] = double(normals) / double(std::max<std::size_t>(calls, 1));
+  while (scans.size() < 32 && sim.next(&chunk))
+    if (chunk.t_begin >= 6.0) scans.push_back(normalSupport(preprocess(chunk.scan.points, po)));  // walking
+  runScanNormals(state, scans);
 }
 BENCHMARK(BM_ScanNormalsSim)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
