@@ -175,10 +175,15 @@ struct Estimator::Impl {
   /// kAlignHorizon of the onset of motion, the small rotation (IMU frame) from the strapdown's
   /// velocity to the radar's fitted one; its medians about z and y once the sign check ends.
   std::vector<Vector3d> sign_turn_I;
+  /// The same frames' elevation [rad] of the strapdown's velocity in the radar frame, and the
+  /// fitted velocity's minus it: the Doppler's elevation noise only draws the fitted velocity
+  /// towards the radar's boresight plane (errors in variables), a wrong pitch also away from it.
+  std::vector<double> sign_elev_imu, sign_elev_diff;
   static constexpr double kAlignHorizon = 3.0;     ///< [s]
   static constexpr double kAlignMinSpeed = 0.5;    ///< [m/s]
   static constexpr std::size_t kAlignMinFrames = 10;
   static constexpr double kAlignYawWarn = 3.0 * M_PI / 180.0;
+  static constexpr double kAlignPitchMargin = 3.0 * M_PI / 180.0;  ///< see conclude_radar_alignment
   bool radar_imu_known = false;
   double radar_imu_yaw = 0.0, radar_imu_pitch = 0.0;  ///< [rad]
   void conclude_radar_alignment();

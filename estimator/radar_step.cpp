@@ -18,12 +18,13 @@ using namespace detail;
 // The radar's ego-velocity against the IMU's own strapdown over the first kAlignHorizon
 // seconds of motion: the rotation between them about the IMU's z (yaw) and y (pitch). It needs
 // no LiDAR and so checks T_I_R in every mode, rio too; where the LiDAR is used, the heading
-// check's disagreement is T_I_R's when this sees it, T_I_L's when it does not. Measured (20 s,
-// the six scenes x seeds 1-3 x {rio, full}, 15-18 frames each): yaw -1.7..+2.2 deg with the
-// right rotation, T_I_R turned 5 deg about z 5.0 (rio) / 6.6 (full); pitch -1.9..+11.3 with the
-// right rotation (the Doppler's elevation noise and the scene: reported, not judged), 5 deg
-// about y 8.1-8.3 (park); the real recording: yaw -0.3, pitch -6.5 (it climbs 3.09 m over its
-// 24 m loop; T_I_R turned +8.7 deg about y would level it).
+// check's disagreement is T_I_R's when this sees it, T_I_L's when it does not. Measured
+// (scene-default lengths, the six scenes x seeds 1-3, 15-18 frames each): yaw -0.6..+0.9 deg
+// (full), -0.9..+2.0 (rio) with the right rotation, T_I_R turned 5 deg about z 5.0 (rio) / 6.6
+// (full); pitch about y +0.9..+5.6 with the right rotation (the Doppler's elevation noise), a
+// pitch error p about p + 3.5; the real recording: yaw +0.7, pitch -7.2 (it climbs 3.09 m over
+// its 24 m loop; T_I_R turned +8.7 deg about y would level it). The pitch verdict is on the
+// elevation in the radar frame (see below).
 void Estimator::Impl::conclude_radar_alignment() {
   if (doppler_sign_flipped_warned || radar_rotation_warned || sign_turn_I.size() < kAlignMinFrames) return;
   std::vector<double> y, z;
@@ -35,31 +36,54 @@ void Estimator::Impl::conclude_radar_alignment() {
   radar_imu_pitch = upper_median(std::move(y));
   radar_imu_known = true;
   const double yaw = radar_imu_yaw * 180.0 / M_PI, pitch = radar_imu_pitch * 180.0 / M_PI;
-  char buf[640];
+  // Pitch: the Doppler's elevation noise only draws the fitted velocity towards the radar's
+  // boresight plane (errors in variables: its elevation e_fit shrinks towards 0 from the
+  // strapdown's e_imu, never past it), so E = median e_imu and D = median (e_fit - e_imu), with
+  // s = sign(E), satisfy -|E| <= s D <= 0 up to noise whatever the noise. Beyond that, by more
+  // than kAlignPitchMargin, T_I_R's pitch is wrong; inside it a pitch error cannot be told from
+  // the noise. Measured (six scenes x seeds 1-3 x {rio, lio, full}): right rotation s D -5.5 to
+  // -0.9 deg at E +16 to +21; T_I_R pitched -10 deg: s D +4.6 to +7.3 (warned), -5: -0.4 to +2.4,
+  // +5 / +10: -7.5 to -15.4 at E +22 to +31 (not judged); the real recording E +1.6, D -8.8
+  // (across the plane: warned), and turned +8.7 deg (level) E -7.0, D -0.9.
+  const double E = upper_median(sign_elev_imu), D = upper_median(sign_elev_diff);
+  const double sD = E >= 0.0 ? D : -D, aE = std::abs(E);
+  const bool pitch_away = sD > kAlignPitchMargin, pitch_across = sD < -aE - kAlignPitchMargin;
+  const Eigen::Quaterniond q_pitch(Eigen::AngleAxisd(-radar_imu_pitch, Vector3d::UnitY()) * T_I_R.R);
+  char buf[720];
+  if (pitch_away || pitch_across) {
+    std::snprintf(buf, sizeof buf,
+                  "warning: the radar's ego-velocity lies %+.1f deg in elevation (radar frame) from the IMU's own "
+                  "strapdown velocity, which lies at %+.1f (median over %zu frames of the first %.0f s of "
+                  "motion): %s the radar's boresight plane, which the Doppler's elevation noise cannot do (it only "
+                  "draws the fitted velocity towards that plane): T_I_R's pitch looks off; about the IMU's y the "
+                  "radar reads %+.1f deg, and turned by %+.1f deg about it T_I_R is q_xyzw [%.6f, %.6f, %.6f, %.6f] "
+                  "(about the IMU's z it reads %+.1f)",
+                  D * 180.0 / M_PI, E * 180.0 / M_PI, sign_elev_diff.size(), kAlignHorizon,
+                  pitch_away ? "farther from" : "across", pitch, -pitch, q_pitch.x(), q_pitch.y(), q_pitch.z(),
+                  q_pitch.w(), yaw);
+    notes.push_back(buf);
+  }
   if (std::abs(radar_imu_yaw) >= kAlignYawWarn) {
     const Eigen::Quaterniond q(Eigen::AngleAxisd(-radar_imu_yaw, Vector3d::UnitZ()) * T_I_R.R);
     std::snprintf(buf, sizeof buf,
                   "warning: the radar's ego-velocity lies %+.1f deg about the IMU's z from the IMU's own strapdown "
                   "velocity (median over %zu frames of the first %.0f s of motion; a right rotation reads within 2.5): "
                   "T_I_R's yaw looks off by that much; turned by %+.1f deg about the IMU's z it is q_xyzw [%.6f, "
-                  "%.6f, %.6f, %.6f] (pitch about the IMU's y reads %+.1f, not judged: see the README)",
+                  "%.6f, %.6f, %.6f] (pitch about the IMU's y reads %+.1f)",
                   yaw, sign_turn_I.size(), kAlignHorizon, -yaw, q.x(), q.y(), q.z(), q.w(), pitch);
-  } else {
-    // The pitch is reported with the turn that would null it, not judged: the Doppler's
-    // elevation noise biases it by an amount that depends on the radar (on the simulated
-    // radar, pitched 20 deg down with 4 deg of elevation noise, a right rotation reads +0.9 to
-    // +5.6 and a pitch error p about p + 3.5; the real recording reads -7.2, and the +8.7 deg
-    // turn that levels its trajectory reads -0.9).
-    const Eigen::Quaterniond q(Eigen::AngleAxisd(-radar_imu_pitch, Vector3d::UnitY()) * T_I_R.R);
+    notes.push_back(buf);
+  } else if (!pitch_away && !pitch_across) {
     std::snprintf(buf, sizeof buf,
                   "ok: radar-IMU alignment check: the radar's ego-velocity lies %+.1f deg about the IMU's z and "
                   "%+.1f about its y from the IMU's own strapdown velocity (median over %zu frames of the first "
-                  "%.0f s of motion): T_I_R's yaw fits; its pitch is not judged (the Doppler's elevation noise "
-                  "biases it by a few degrees; see the README): turned by %+.1f deg about the IMU's y, T_I_R "
-                  "would read 0 there, q_xyzw [%.6f, %.6f, %.6f, %.6f]",
-                  yaw, pitch, sign_turn_I.size(), kAlignHorizon, -pitch, q.x(), q.y(), q.z(), q.w());
+                  "%.0f s of motion): T_I_R's yaw fits; in elevation (radar frame) it lies %+.1f deg from the "
+                  "strapdown's %+.1f, towards the radar's boresight plane as the Doppler's elevation noise draws "
+                  "it, so a pitch error there cannot be told from that noise (turned by %+.1f deg about the IMU's "
+                  "y, T_I_R would read 0 about it: q_xyzw [%.6f, %.6f, %.6f, %.6f])",
+                  yaw, pitch, sign_turn_I.size(), kAlignHorizon, D * 180.0 / M_PI, E * 180.0 / M_PI, -pitch,
+                  q_pitch.x(), q_pitch.y(), q_pitch.z(), q_pitch.w());
+    notes.push_back(buf);
   }
-  notes.push_back(buf);
 }
 
 void Estimator::Impl::conclude_doppler_sign() {
@@ -217,6 +241,9 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f, const Vec
       ev.v_R.norm() > kAlignMinSpeed) {
     const Vector3d a = T_I_R.R * ev.v_R, b = T_I_R.R * v_imu;
     sign_turn_I.push_back(b.cross(a) / (a.norm() * b.norm()));
+    auto elevation = [](const Vector3d& v) { return std::atan2(v.z(), v.head<2>().norm()); };
+    sign_elev_imu.push_back(elevation(v_imu));
+    sign_elev_diff.push_back(elevation(ev.v_R) - elevation(v_imu));
   }
   // The scale against the spline's velocity: the strapdown's error grows over its horizon,
   // while the spline's velocity, carried by LiDAR and IMU, stays within a few per cent of the

@@ -362,6 +362,7 @@ TEST_CASE("input checks: the radar-IMU alignment reads a right T_I_R alike in li
     INFO(estimator::to_string(m.mode) << ": " << n);
     REQUIRE(!n.empty());
     CHECK(notes_with(m.run, "from the IMU's own strapdown velocity (median") == 1);  // the ok note only
+    CHECK(notes_with(m.run, "T_I_R's pitch looks off") == 0);
     CHECK(std::abs(number_after(n, "ego-velocity lies ")) < 2.0);
     const double pitch = number_after(n, "deg about the IMU's z and ");
     // The simulated radar's elevation noise biases the pitch by +1..+6 deg.
@@ -372,6 +373,29 @@ TEST_CASE("input checks: the radar-IMU alignment reads a right T_I_R alike in li
         Eigen::AngleAxisd(-pitch * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() * R_I_R;
     CHECK(angle_deg(proposed_rotation(n), R_null) < 0.1);
   }
+}
+
+// A radar pitched 10 deg less than T_I_R says: its fitted velocity lies farther from its
+// boresight plane than the strapdown's, which the Doppler's elevation noise (it only draws the
+// fit towards that plane) cannot explain. The proposed turn nulls the reading, which the noise
+// biases by ~3.5 deg on the simulated radar: most of the way to the truth.
+TEST_CASE("input checks: a radar pitch error away from its boresight plane is named", "[estimator]") {
+  SimSpec s = spec("building", 13, 8.0, 2000);
+  Eigen::Matrix3d R_true, R_bad;
+  s.calibration_edit = [&](sensors::Calibration& c) {
+    R_true = c.T_I_R.R;
+    c.T_I_R.R = Eigen::AngleAxisd(-10.0 * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() * c.T_I_R.R;
+    R_bad = c.T_I_R.R;
+  };
+  const auto run = trail::testing::run_modes(s, {estimator::Mode::kRio}).runs.front().run;
+  const std::string n = note_with(run, "warning: the radar's ego-velocity lies");
+  INFO(n);
+  REQUIRE(n.find("T_I_R's pitch looks off") != std::string::npos);
+  CHECK(n.find("farther from the radar's boresight plane") != std::string::npos);
+  const double err_before = angle_deg(R_bad, R_true), err_after = angle_deg(proposed_rotation(n), R_true);
+  INFO("error of T_I_R " << err_before << " deg, of the proposal " << err_after);
+  CHECK(err_after < err_before - 4.0);
+  CHECK(notes_with(run, "T_I_R's yaw looks off") == 0);
 }
 
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {

@@ -107,11 +107,17 @@ TEST_CASE("real recording: ti_mmwave_rospkg demo bag in rio mode", "[odometry][r
   CHECK(used >= frames_delivered - 20);  // start-up and the tail are a second at most
   CHECK(json_int(js, "scans_failed") == 0);
   CHECK(json_int(js, "imu_rejected") == 0);
-  // The preset's rig is right: the radar's timing and rotation checks find nothing to warn of
+  // The preset's radar timing and yaw are right: those checks find nothing to warn of
   // (measured: best shift -1.0 ms).
   CHECK(js.find("radar time offset check: the Doppler fits the stamps") != std::string::npos);
   CHECK(js.find("radar stamps look") == std::string::npos);
   CHECK(js.find("ego-velocity points") == std::string::npos);
+  // Its pitch is not (the published radar pitch: the trajectory ends 3.09 m above its start
+  // over a 24 m loop; T_I_R turned +8.7 deg about the IMU's y levels it): the radar's velocity
+  // lies across its boresight plane from the IMU's, which elevation noise cannot do.
+  CHECK(js.find("T_I_R's pitch looks off") != std::string::npos);
+  CHECK(js.find("T_I_R's yaw fits") == std::string::npos);  // the ok note gives way to the warning
+  CHECK(json_int(js, "scans_unfit") == 0);
 
   // One trajectory pose per window with a pose; the diagnostics have one row more per
   // start-up window without one (none here), plus the header.
