@@ -142,10 +142,12 @@ class Estimator {
   /// Per-iteration solver log (only filled when enable_profile(true)).
   void enable_profile(bool on);
   const std::vector<IterationRecord>& iteration_log() const;
-  /// Start-up notes and the input checks' findings, in order, one line each: "warning: ..." a
-  /// likely problem in the input or the calibration (the text names what to check), "ok: ..."
-  /// a check that found nothing wrong, anything else information (e.g. a check that could not
-  /// decide, a start while moving).
+  /// Start-up notes, the input checks' findings and the divergence watch, in order, one line
+  /// each: "warning: ..." a likely problem in the input, the calibration or the estimate (the
+  /// text names what to check; "warning: the estimate no longer fits the measurements" when
+  /// most recent windows kept none of their data: counters().scans_unfit), "ok: ..." a check
+  /// that found nothing wrong, anything else information (e.g. a check that could not decide,
+  /// a start while moving). A live embedder can poll it between process() calls.
   const std::vector<std::string>& notes() const;
 
  private:
