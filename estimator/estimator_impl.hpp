@@ -196,12 +196,14 @@ struct Estimator::Impl {
   /// deg.
   struct HeadingCheck {
     std::vector<double> yaw;  ///< [rad] per frame
-    int ground_only = 0;      ///< of those frames, after a window with d = 2 (no horizontal geometry)
+    int ground_only = 0;      ///< of those frames, after a window with no horizontal geometry (d = 2 or no normals)
     bool done = false;
   } heading_check;
   static constexpr std::size_t kHeadingFrames = 100;
   static constexpr double kHeadingWarn = 1.5 * M_PI / 180.0;
   int last_window_d = 0;  ///< the previous window's d (the radar step runs before the diagnosis)
+  /// The previous window's scan held LiDAR geometry (enough normals); false: d = 0 means none.
+  bool last_window_geometry = false;
   void check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R,
                            const frontend::RadarFilterResult& gated);
   /// Writes the check's note (once; finish() calls it if the frames did not run out).

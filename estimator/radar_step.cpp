@@ -344,7 +344,8 @@ void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Ve
   if (c.yaw.capacity() == 0) c.yaw.reserve(kHeadingFrames);
   // From the estimate's horizontal velocity to the radar's, counter-clockwise positive.
   c.yaw.push_back(std::atan2(b.x() * a.y() - b.y() * a.x(), a.x() * b.x() + a.y() * b.y()));
-  c.ground_only += last_window_d == 2 ? 1 : 0;
+  // No horizontal geometry: both horizontal directions weak, or too few normals to tell.
+  c.ground_only += last_window_d == 2 || !last_window_geometry ? 1 : 0;
   if (c.yaw.size() >= kHeadingFrames) conclude_radar_heading();
 }
 
@@ -387,6 +388,20 @@ void Estimator::Impl::conclude_radar_heading() {
   const Eigen::Quaterniond q_L(Eigen::AngleAxisd(m, Vector3d::UnitZ()) * T_I_L.R);
   const bool radar_used = opt.mode != Mode::kLio;
   const bool ground_only = 2 * c.ground_only > int(c.yaw.size());
+  if (ground_only && !radar_used) {
+    // lio on bare ground: nothing but the gyro holds the estimate's heading, so the angle is
+    // its drift as much as any extrinsic (airfield, right calibration: +2.3 to +4.3 deg, while
+    // the radar-IMU alignment check read +0.2).
+    std::snprintf(buf, sizeof buf,
+                  "radar heading check: the radar's ego-velocity lies %+.2f deg about the IMU's z from the "
+                  "estimated velocity (median over %zu moving frames): not judged, as most of these windows' "
+                  "scans had no horizontal geometry (d = 2 or too few normals) and in lio only the gyro held the "
+                  "estimate's heading%s",
+                  deg, c.yaw.size(),
+                  radar_imu_known ? " (the radar-IMU alignment check above judges T_I_R's yaw without it)" : "");
+    notes.push_back(buf);
+    return;
+  }
   // Which of the two: the radar-IMU alignment check compares the radar with the IMU alone.
   std::string attribution;
   if (radar_imu_known) {
@@ -410,8 +425,8 @@ void Estimator::Impl::conclude_radar_heading() {
                 radar_used ? "; where the radar is used the estimate leans towards it: the error may be up to twice "
                              "this (5 deg read as 1.9-3.1 in full)"
                            : "",
-                ground_only ? "; or the estimate's own heading drifts: most of these windows' scans had no "
-                              "horizontal geometry (d = 2), so only the gyro held it"
+                ground_only ? "; most of these windows' scans had no horizontal geometry (d = 2 or too few normals), "
+                              "so the estimate's heading rested on the radar and the gyro"
                             : "",
                 attribution.c_str());
   notes.push_back(buf);

@@ -531,6 +531,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   if (tilt_check.ready()) conclude_lidar_tilt();
   diag.d = deg.d;
   last_window_d = deg.d;
+  last_window_geometry = deg.valid;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
   diag.sphericity = deg.sphericity;
 

@@ -398,6 +398,19 @@ TEST_CASE("input checks: a radar pitch error away from its boresight plane is na
   CHECK(notes_with(run, "T_I_R's yaw looks off") == 0);
 }
 
+// lio on bare ground: only the gyro holds the estimate's heading, so the heading check's angle
+// is that drift as much as an extrinsic (airfield, right calibration, read +2.3..+4.3 deg and
+// warned): no verdict there; the radar-IMU alignment check judges T_I_R's yaw without it.
+TEST_CASE("input checks: the radar heading is not judged in lio on bare ground", "[estimator]") {
+  SimSpec s = spec("airfield", 1, 16.0, 4000);
+  const auto run = trail::testing::run_modes(s, {estimator::Mode::kLio}).runs.front().run;
+  const std::string n = note_with(run, "radar heading check");
+  INFO(n << "\n" << note_with(run, "from the estimated velocity"));
+  CHECK(n.find("not judged, as most of these windows' scans had no horizontal geometry") != std::string::npos);
+  CHECK(notes_with(run, "from the estimated velocity (median over") == 1);  // that note only, no warning
+  CHECK(notes_with(run, "ok: radar-IMU alignment check") == 1);
+}
+
 TEST_CASE("input checks: a wrong LiDAR roll or pitch is named with the rotation that levels it", "[estimator]") {
   // The estimator's T_I_L turned 3 deg about the LiDAR's x (roll) or y (pitch): the level
   // surfaces of the first scans lie that far off the IMU's vertical, and the rotation the
