@@ -149,11 +149,10 @@ struct Estimator::Impl {
   Vector3d sign_v_W = Vector3d::Zero();
   Matrix3d sign_R_W = Matrix3d::Identity();
   Vector3d sign_bg = Vector3d::Zero(), sign_ba = Vector3d::Zero();  ///< biases at the restart
-  /// The current standstill's accelerometer: sum and count of its samples (reset when motion
-  /// ends a standstill). The strapdown's b_a makes it read zero acceleration there.
+  /// The current standstill's accelerometer: sum and count of its samples (cleared by each
+  /// moving frame). The strapdown's b_a makes it read zero acceleration there.
   Vector3d sign_still_acc = Vector3d::Zero();
   std::int64_t sign_still_n = 0;
-  bool sign_still_open = false;  ///< the last frame restarted the strapdown (a standstill goes on)
   /// Per decided sign-check frame, |v_fit . v| / |v|^2 with v the spline's radar velocity: the Doppler's scale.
   std::vector<double> sign_scale;
   /// A median scale beyond this factor (either way) is noted as a unit or scale error.
@@ -196,14 +195,14 @@ struct Estimator::Impl {
   /// deg.
   struct HeadingCheck {
     std::vector<double> yaw;  ///< [rad] per frame
-    int ground_only = 0;      ///< of those frames, after a window with no horizontal geometry (d = 2 or no normals)
+    int no_horizontal = 0;    ///< of those frames, after a window without horizontal geometry
     bool done = false;
   } heading_check;
   static constexpr std::size_t kHeadingFrames = 100;
   static constexpr double kHeadingWarn = 1.5 * M_PI / 180.0;
-  int last_window_d = 0;  ///< the previous window's d (the radar step runs before the diagnosis)
-  /// The previous window's scan held LiDAR geometry (enough normals); false: d = 0 means none.
-  bool last_window_geometry = false;
+  /// The previous window's scan had no horizontal geometry: both horizontal directions weak
+  /// (d = 2) or too few normals to tell (the radar step runs before the diagnosis).
+  bool last_window_no_horizontal = true;
   void check_radar_heading(const sensors::RadarFrame& f, const Vector3d& v_spline_R,
                            const frontend::RadarFilterResult& gated);
   /// Writes the check's note (once; finish() calls it if the frames did not run out).
@@ -359,12 +358,12 @@ struct Estimator::Impl {
     frontend::RadarFilterResult filtered;
     std::vector<sensors::RadarFrame> frames;  ///< the window's radar frames
   } radar_scratch;
-  /// Options::doppler_los_sigma_*: one frame's lines of sight and weights (reused), and the
-  /// frames whose errors-in-variables correction had to be capped (los_correction_share),
+  /// Options::doppler_los_sigma_*: one frame's noise directions per detection (reused), and
+  /// the frames whose errors-in-variables correction had to be capped (los_correction_share),
   /// each frame counted once; finish() notes them.
   struct EivScratch {
-    std::vector<Eigen::Vector3d> l;
-    std::vector<double> w;
+    std::vector<Eigen::Vector3d> u;     ///< the frame's los_noise_directions, detection by detection
+    std::vector<std::size_t> u_begin;   ///< detection j's are u[u_begin[j], u_begin[j + 1])
   } eiv_scratch;
   double eiv_last_frame_t = -std::numeric_limits<double>::infinity();
   std::int64_t eiv_frames = 0, eiv_frames_capped = 0;

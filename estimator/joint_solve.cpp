@@ -67,7 +67,8 @@ void Estimator::Impl::track_fit(bool first, bool lidar_possible, const ScanDiagn
   unfit_mask = ((unfit_mask << 1) | (unfit ? 1u : 0u)) & ((1u << kUnfitSpan) - 1u);
   unfit_t[std::size_t(unfit_pos)] = diag.t;
   unfit_pos = (unfit_pos + 1) % kUnfitSpan;
-  if (unfit_warned || int(std::bitset<32>(unfit_mask).count()) < kUnfitWindows) return;
+  const int unfit_count = int(std::bitset<kUnfitSpan>(unfit_mask).count());
+  if (unfit_warned || unfit_count < kUnfitWindows) return;
   unfit_warned = true;
   // The oldest unfit window of the span: bit i is i windows back.
   int back = kUnfitSpan - 1;
@@ -79,7 +80,7 @@ void Estimator::Impl::track_fit(bool first, bool lidar_possible, const ScanDiagn
                 "s) kept (nearly) none of the data they had (now: LiDAR %d points, %d plane matches; radar %d "
                 "detections, %d inliers): it has most likely diverged (an IMU fault, a wrong calibration or "
                 "option), and its poses from there on, and the input checks' verdicts, are not to be trusted",
-                int(std::bitset<32>(unfit_mask).count()), kUnfitSpan, t0, diag.lidar_points, diag.plane_matches,
+                unfit_count, kUnfitSpan, t0, diag.lidar_points, diag.plane_matches,
                 diag.radar_points, diag.radar_inliers);
   notes.push_back(buf);
 }

@@ -187,18 +187,14 @@ void Estimator::Impl::check_doppler_sign(const sensors::RadarFrame& f, const Vec
     // window's IMU terms carry a 0.25 m/s^2 model floor): in lio on park it sat 0.07 m/s^2
     // off, which over 3 s turned the strapdown's velocity by 5-6 deg (the radar-IMU
     // alignment check then misread a right T_I_R).
-    if (!sign_still_open) {
-      sign_still_acc.setZero();
-      sign_still_n = 0;
-    }
     sign_still_acc += acc_sum;
     sign_still_n += acc_n;
     sign_ba = sign_still_n > 0 ? Vector3d(sign_still_acc / double(sign_still_n) + sign_R_W.transpose() * g_W) : ba;
-    sign_still_open = true;
     sign_t0 = sign_t = f.t;
     return;
   }
-  sign_still_open = false;
+  sign_still_acc.setZero();  // a new standstill starts its own mean
+  sign_still_n = 0;
   if (f.t - sign_t0 > kHorizon) {
     conclude_doppler_sign();
     return;
@@ -344,8 +340,7 @@ void Estimator::Impl::check_radar_heading(const sensors::RadarFrame& f, const Ve
   if (c.yaw.capacity() == 0) c.yaw.reserve(kHeadingFrames);
   // From the estimate's horizontal velocity to the radar's, counter-clockwise positive.
   c.yaw.push_back(std::atan2(b.x() * a.y() - b.y() * a.x(), a.x() * b.x() + a.y() * b.y()));
-  // No horizontal geometry: both horizontal directions weak, or too few normals to tell.
-  c.ground_only += last_window_d == 2 || !last_window_geometry ? 1 : 0;
+  c.no_horizontal += last_window_no_horizontal ? 1 : 0;
   if (c.yaw.size() >= kHeadingFrames) conclude_radar_heading();
 }
 
@@ -387,8 +382,8 @@ void Estimator::Impl::conclude_radar_heading() {
   const Eigen::Quaterniond q_R(Eigen::AngleAxisd(-m, Vector3d::UnitZ()) * T_I_R.R);
   const Eigen::Quaterniond q_L(Eigen::AngleAxisd(m, Vector3d::UnitZ()) * T_I_L.R);
   const bool radar_used = opt.mode != Mode::kLio;
-  const bool ground_only = 2 * c.ground_only > int(c.yaw.size());
-  if (ground_only && !radar_used) {
+  const bool no_horizontal = 2 * c.no_horizontal > int(c.yaw.size());
+  if (no_horizontal && !radar_used) {
     // lio on bare ground: nothing but the gyro holds the estimate's heading, so the angle is
     // its drift as much as any extrinsic (airfield, right calibration: +2.3 to +4.3 deg, while
     // the radar-IMU alignment check read +0.2).
@@ -425,7 +420,7 @@ void Estimator::Impl::conclude_radar_heading() {
                 radar_used ? "; where the radar is used the estimate leans towards it: the error may be up to twice "
                              "this (5 deg read as 1.9-3.1 in full)"
                            : "",
-                ground_only ? "; most of these windows' scans had no horizontal geometry (d = 2 or too few normals), "
+                no_horizontal ? "; most of these windows' scans had no horizontal geometry (d = 2 or too few normals), "
                               "so the estimate's heading rested on the radar and the gyro"
                             : "",
                 attribution.c_str());

@@ -210,21 +210,29 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     for (std::size_t f0 = 0, f1 = 0; f0 < w.dop.size(); f0 = f1) {
       while (f1 < w.dop.size() && w.dop[f1].t == w.dop[f0].t) ++f1;
       const double w_d = doppler_detection_weight(weights, opt, int(f1 - f0));
+      // Errors in variables: each detection's noise directions (u_begin[j - f0] .. [j - f0 + 1]
+      // in u), the frame's information A and what the correction would remove, C.
       double eiv_share = 1.0;
+      std::vector<Vector3d>& u = eiv_scratch.u;
+      std::vector<std::size_t>& u_begin = eiv_scratch.u_begin;
       if (eiv) {
+        u.clear();
+        u_begin.assign(1, 0);
+        Matrix3d A = Matrix3d::Zero(), C = Matrix3d::Zero();
+        for (std::size_t j = f0; j < f1; ++j) {
+          const Vector3d& l = w.dop[j].l_R;
+          const double wj = w_d * (doppler_scale ? (*doppler_scale)[j] : 1.0);
+          A.noalias() += wj * l * l.transpose();
+          for (const Vector3d& uj : los_noise_directions(l, opt.doppler_los_sigma_el_rad, opt.doppler_los_sigma_az_rad)) {
+            C.noalias() += wj * uj * uj.transpose();
+            u.push_back(uj);
+          }
+          u_begin.push_back(u.size());
+        }
         // At most half of the frame's information in any direction may go (see
         // los_correction_share): beyond that the correction would turn the cost indefinite.
         constexpr double kMaxLosCorrection = 0.5;
-        std::vector<Vector3d>& l = eiv_scratch.l;
-        std::vector<double>& wl = eiv_scratch.w;
-        l.clear();
-        wl.clear();
-        for (std::size_t j = f0; j < f1; ++j) {
-          l.push_back(w.dop[j].l_R);
-          wl.push_back(w_d * (doppler_scale ? (*doppler_scale)[j] : 1.0));
-        }
-        eiv_share = los_correction_share(l, wl, opt.doppler_los_sigma_el_rad, opt.doppler_los_sigma_az_rad,
-                                         kMaxLosCorrection);
+        eiv_share = los_correction_share(A, C, kMaxLosCorrection);
         if (w.dop[f0].t > eiv_last_frame_t) {  // each frame counted once (the window builds several problems)
           eiv_last_frame_t = w.dop[f0].t;
           ++eiv_frames;
@@ -248,9 +256,8 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
         // Doppler factor with LOS s e and zero Doppler (its residual is -s e^T v_R) at a
         // negative weight, so no new Jacobian is needed.
         if (!(eiv_share > 0.0)) continue;
-        for (const Vector3d& u : los_noise_directions(w.dop[j].l_R, opt.doppler_los_sigma_el_rad,
-                                                      opt.doppler_los_sigma_az_rad))
-          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u, 0.0, &P.arena()), all.data(), all.size(),
+        for (std::size_t k = u_begin[j - f0]; k < u_begin[j - f0 + 1]; ++k)
+          P.add_residual(make_doppler_factor(*traj, w.dop[j].t, T_I_R, u[k], 0.0, &P.arena()), all.data(), all.size(),
                          solver::ResidualWeight(w_d, -sc * eiv_share));
       }
     }
@@ -530,8 +537,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   });
   if (tilt_check.ready()) conclude_lidar_tilt();
   diag.d = deg.d;
-  last_window_d = deg.d;
-  last_window_geometry = deg.valid;
+  last_window_no_horizontal = deg.d == 2 || !deg.valid;
   for (int i = 0; i < 3; ++i) diag.lambda[i] = deg.lambda(i);
   diag.sphericity = deg.sphericity;
 

@@ -29,13 +29,7 @@ std::vector<Eigen::Vector3d> los_noise_directions(const Eigen::Vector3d& l_R, do
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
-double los_correction_share(const std::vector<Vector3d>& l, const std::vector<double>& w, double sigma_el,
-                            double sigma_az, double max_fraction) {
-  Matrix3d A = Matrix3d::Zero(), C = Matrix3d::Zero();
-  for (std::size_t j = 0; j < l.size() && j < w.size(); ++j) {
-    A.noalias() += w[j] * l[j] * l[j].transpose();
-    for (const Vector3d& u : los_noise_directions(l[j], sigma_el, sigma_az)) C.noalias() += w[j] * u * u.transpose();
-  }
+double los_correction_share(const Matrix3d& A, const Matrix3d& C, double max_fraction) {
   if (!(C.trace() > 0.0)) return 1.0;  // nothing to correct
   Eigen::SelfAdjointEigenSolver<Matrix3d> ea(A);
   const double a_max = ea.eigenvalues()(2);

@@ -96,15 +96,14 @@ std::vector<Eigen::Vector3d> los_noise_directions(const Eigen::Vector3d& l_R, do
 
 /// The share beta in [0, 1] of the errors-in-variables correction one radar frame can take.
 /// Its Doppler terms carry A = sum w_j l_j l_j^T of ego-velocity information, the correction
-/// removes C = sum w_j Sigma_l,j; A - C is indefinite once the LOS sigmas rival the frame's
-/// angular spread (the radar's narrow elevation: sigma_el ~ 10 deg against a +-15 deg field),
-/// and the window's cost is then unbounded below. beta is the largest share with
-/// beta C <= max_fraction A (no direction loses more than that fraction of its information):
-/// min(1, max_fraction / mu_max), mu_max the largest eigenvalue of C x = mu A x; 0 when A is
-/// singular (fewer than three independent lines of sight). l: unit lines of sight, w: their
-/// weights (> 0).
-double los_correction_share(const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w,
-                            double sigma_el, double sigma_az, double max_fraction);
+/// removes C = sum w_j Sigma_l,j (Sigma_l,j = sum u u^T over los_noise_directions(l_j)); A - C
+/// is indefinite once the LOS sigmas rival the frame's angular spread (the radar's narrow
+/// elevation: sigma_el ~ 10 deg against a +-15 deg field), and the window's cost is then
+/// unbounded below. beta is the largest share with beta C <= max_fraction A (no direction
+/// loses more than that fraction of its information): min(1, max_fraction / mu_max), mu_max the
+/// largest eigenvalue of C x = mu A x; 1 when C = 0; 0 when A is singular (fewer than three
+/// independent lines of sight).
+double los_correction_share(const Eigen::Matrix3d& A, const Eigen::Matrix3d& C, double max_fraction);
 
 /// x_W of a LiDAR point at its own time on the spline.
 inline Eigen::Vector3d lidar_point_world(const spline::SplitSpline& traj, double t,

@@ -135,27 +135,39 @@ TEST_CASE("window steps: the LOS-noise correction's share keeps a frame's inform
     }
     return l;
   };
-  auto info = [](const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w, double s_el, double s_az,
-                 double share) {
+  // A = sum w l l^T and C = sum w Sigma_l of a frame, as the window builds them.
+  auto moments = [](const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w, double s_el,
+                    double s_az) {
     Eigen::Matrix3d A = Eigen::Matrix3d::Zero(), C = Eigen::Matrix3d::Zero();
     for (std::size_t j = 0; j < l.size(); ++j) {
       A += w[j] * l[j] * l[j].transpose();
       for (const auto& u : estimator::los_noise_directions(l[j], s_el, s_az)) C += w[j] * u * u.transpose();
     }
+    return std::pair<Eigen::Matrix3d, Eigen::Matrix3d>(A, C);
+  };
+  auto share_of = [&](const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w, double s_el,
+                      double s_az, double max_fraction) {
+    const auto [A, C] = moments(l, w, s_el, s_az);
+    return estimator::los_correction_share(A, C, max_fraction);
+  };
+  // A and A - share C.
+  auto info = [&](const std::vector<Eigen::Vector3d>& l, const std::vector<double>& w, double s_el, double s_az,
+                  double share) {
+    const auto [A, C] = moments(l, w, s_el, s_az);
     return std::pair<Eigen::Matrix3d, Eigen::Matrix3d>(A, A - share * C);
   };
   const auto wide = frame(15.0, 120);
   const std::vector<double> w(120, 100.0);
   // The simulated radar's sigmas (4 / 1 deg) on a +-15 deg field: nothing to cap.
-  CHECK(estimator::los_correction_share(wide, w, 4.0 * deg, 1.0 * deg, 0.5) == 1.0);
+  CHECK(share_of(wide, w, 4.0 * deg, 1.0 * deg, 0.5) == 1.0);
   // No sigma: nothing to correct.
-  CHECK(estimator::los_correction_share(wide, w, 0.0, 0.0, 0.5) == 1.0);
+  CHECK(share_of(wide, w, 0.0, 0.0, 0.5) == 1.0);
   // 10 and 15 deg of elevation noise on that field: the full correction is indefinite, the
   // share leaves at least half of the information in every direction.
   for (double s_el : {10.0 * deg, 15.0 * deg}) {
     const auto [A, full] = info(wide, w, s_el, 1.0 * deg, 1.0);
     CHECK(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(full).eigenvalues()(0) < 0.0);
-    const double share = estimator::los_correction_share(wide, w, s_el, 1.0 * deg, 0.5);
+    const double share = share_of(wide, w, s_el, 1.0 * deg, 0.5);
     CHECK(share > 0.0);
     CHECK(share < 1.0);
     const auto [A2, capped] = info(wide, w, s_el, 1.0 * deg, share);
@@ -166,11 +178,11 @@ TEST_CASE("window steps: the LOS-noise correction's share keeps a frame's inform
   }
   // Weights scale A and C alike: the share does not depend on them.
   const std::vector<double> w2(120, 7.0);
-  CHECK(estimator::los_correction_share(wide, w2, 12.0 * deg, 1.0 * deg, 0.5) ==
-        Approx(estimator::los_correction_share(wide, w, 12.0 * deg, 1.0 * deg, 0.5)));
+  CHECK(share_of(wide, w2, 12.0 * deg, 1.0 * deg, 0.5) ==
+        Approx(share_of(wide, w, 12.0 * deg, 1.0 * deg, 0.5)));
   // Two lines of sight span no 3-d velocity: no correction at all.
   const std::vector<Eigen::Vector3d> two(wide.begin(), wide.begin() + 2);
-  CHECK(estimator::los_correction_share(two, {100.0, 100.0}, 4.0 * deg, 1.0 * deg, 0.5) == 0.0);
+  CHECK(share_of(two, {100.0, 100.0}, 4.0 * deg, 1.0 * deg, 0.5) == 0.0);
 }
 
 TEST_CASE("window steps: the per-frame Doppler floor saturates a frame's total weight",
