@@ -8,6 +8,22 @@
 
 namespace trail::frontend::detail {
 
+/// rank[i] = the number of candidates strictly nearer than d[i]: one compare per pair, which
+/// vectorises. True when the distances are all distinct, so these ranks are every tie-break's
+/// ranks: rank sum n(n-1)/2 exactly then; each tied pair lowers it by one. False: ties, and
+/// the caller ranks again with its tie-break.
+inline bool rankDistinct(const float* d, std::size_t n, std::uint32_t* rank) {
+  std::size_t sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float di = d[i];
+    std::uint32_t r = 0;
+    for (std::size_t j = 0; j < n; ++j) r += d[j] < di ? 1u : 0u;
+    rank[i] = r;
+    sum += r;
+  }
+  return sum == n * (n - 1) / 2;
+}
+
 /// Moves candidate i to slot min(rank, k) of rd/rp, then copies the best m = min(n, k) back.
 template <class Payload>
 std::size_t placeRanked(float* d, Payload* p, std::size_t n, std::size_t k, float* rd, Payload* rp,
@@ -32,12 +48,14 @@ template <class Payload>
 std::size_t rankSelectByArrival(float* d, Payload* p, std::size_t n, std::size_t k, float* rd, Payload* rp) {
   std::uint32_t rank[256];
   assert(n <= 256);
-  for (std::size_t i = 0; i < n; ++i) {
-    const float di = d[i];
-    std::uint32_t r = 0;
-    for (std::size_t j = 0; j < i; ++j) r += d[j] <= di ? 1u : 0u;  // earlier: ahead when not farther
-    for (std::size_t j = i + 1; j < n; ++j) r += d[j] < di ? 1u : 0u;  // later: ahead when nearer
-    rank[i] = r;
+  if (!rankDistinct(d, n, rank)) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const float di = d[i];
+      std::uint32_t r = 0;
+      for (std::size_t j = 0; j < i; ++j) r += d[j] <= di ? 1u : 0u;  // earlier: ahead when not farther
+      for (std::size_t j = i + 1; j < n; ++j) r += d[j] < di ? 1u : 0u;  // later: ahead when nearer
+      rank[i] = r;
+    }
   }
   return placeRanked(d, p, n, k, rd, rp, rank);
 }
@@ -48,12 +66,14 @@ inline std::size_t rankSelectById(float* d, std::int32_t* id, std::size_t n, std
                                   std::int32_t* rid) {
   std::uint32_t rank[256];
   assert(n <= 256);
-  for (std::size_t i = 0; i < n; ++i) {
-    const float di = d[i];
-    const std::int32_t ii = id[i];
-    std::uint32_t r = 0;
-    for (std::size_t j = 0; j < n; ++j) r += ((d[j] < di) | ((d[j] == di) & (id[j] < ii))) ? 1u : 0u;
-    rank[i] = r;
+  if (!rankDistinct(d, n, rank)) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const float di = d[i];
+      const std::int32_t ii = id[i];
+      std::uint32_t r = 0;
+      for (std::size_t j = 0; j < n; ++j) r += ((d[j] < di) | ((d[j] == di) & (id[j] < ii))) ? 1u : 0u;
+      rank[i] = r;
+    }
   }
   return placeRanked(d, id, n, k, rd, rid, rank);
 }

@@ -5,4 +5,5 @@ trail_add_test(test_frontend
     test_weighting.cpp
     test_radar_filter.cpp
     test_local_map.cpp
+    test_rank_select.cpp
   LIBS trail_frontend)
