@@ -114,6 +114,8 @@ struct RunCounters {
   /// Windows whose sensors delivered plenty but none of it fitted the estimate (LiDAR points
   /// without plane matches, radar detections without gate inliers): see Estimator::notes().
   std::int64_t scans_unfit = 0;
+  /// Windows whose velocity was reset to the radar's (Options::velocity_reset_mps).
+  std::int64_t velocity_resets = 0;
 };
 
 class Estimator {

@@ -117,6 +117,8 @@ struct Estimator::Impl {
   std::array<solver::Problem, kNumProblems> problems;
   std::vector<detail::BlockTag> prior_tags;
   bool need_reanchor = false;
+  /// The prior lost its position and b_a (a velocity reset): anchor p(t_a) and yaw, prior b_a.
+  bool reanchor_position = false;
   bool velocity_prior_ok = false;
   frontend::LocalMap map;
   solver::Solver solver;
@@ -138,7 +140,9 @@ struct Estimator::Impl {
   bool sign_check_done = false;
   bool doppler_sign_flipped_warned = false;
   bool radar_rotation_warned = false;  ///< the sign check found the radar's velocity turned > 45 deg
-  int gate_miss_windows = 0;  ///< consecutive windows whose velocity gate rejected ~everything
+  bool doppler_sign_agreed = false;   ///< the sign check's verdict was "agrees"
+  bool doppler_scale_warned = false;  ///< it found the Doppler's magnitudes off (a unit?)
+  int gate_miss_windows = 0;  ///< consecutive windows whose velocity gate rejected 3 in 4 or more
   int gamma_ceiling_windows = 0;  ///< consecutive windows with gamma applied >= 0.5 / sphericity_floor
   bool gamma_ceiling_warned = false;
   bool lidar_time_warned = false;  ///< note_lidar_point_times has written its note
@@ -357,7 +361,22 @@ struct Estimator::Impl {
     std::vector<DopplerObs> dop;
     frontend::RadarFilterResult filtered;
     std::vector<sensors::RadarFrame> frames;  ///< the window's radar frames
+    bool gate_locked = false;  ///< the window re-acquired the radar by RANSAC after a gate lockout
+    std::vector<std::pair<double, Vector3d>> reacquired;  ///< then: (t, v_R) of each frame's fit
   } radar_scratch;
+  /// Options::velocity_reset_mps: after a re-acquisition whose fits disagree with the
+  /// estimate, sets the window's velocity to the radar's, drops the prior and the map.
+  /// Returns whether it did.
+  bool reset_velocity_to_radar(double t_a, ScanDiagnostics* diag);
+  double first_reset_t = 0.0, last_reset_t = 0.0;
+  /// The end of the last window that fused every sensor it could use, with most radar
+  /// detections in the gate: a reset within kCheckpointAge_s of it restarts from there.
+  struct Checkpoint {
+    bool valid = false;
+    double t = 0.0;
+    Vector3d p = Vector3d::Zero(), v = Vector3d::Zero();
+  } checkpoint, reset_checkpoint;  ///< the latter: the last reset's p(t_a) and radar velocity
+  static constexpr double kCheckpointAge_s = 2.0;
   /// Options::doppler_los_sigma_*: one frame's noise directions per detection (reused), and
   /// the frames whose errors-in-variables correction had to be capped (los_correction_share),
   /// each frame counted once; finish() notes them.

@@ -91,6 +91,8 @@ bool Options::is_valid(std::string* why) const {
     return fail(why, "max_plane_residuals", "must be >= min_plane_matches");
   if (!(map_max_plane_curvature >= 0.0 && map_max_plane_curvature <= 1.0 / 3.0))
     return fail(why, "map_max_plane_curvature", "must be in [0, 1/3] (0 = no limit)");
+  if (!(velocity_reset_mps >= 0.0 && std::isfinite(velocity_reset_mps)))
+    return fail(why, "velocity_reset_mps", "must be a finite number >= 0 (0 = never)");
   if (!(doppler_frame_sigma_mps >= 0.0 && std::isfinite(doppler_frame_sigma_mps)))
     return fail(why, "doppler_frame_sigma_mps", "must be a finite number >= 0 (0 = none)");
   if (map_max_points_per_cell < 5 || map_max_points_per_cell > 1000)

@@ -65,6 +65,14 @@ struct Options {
   double delta_v_mps = 0.3;       ///< velocity gate of the outlier filter [m/s]
   int min_radar_inliers = 5;      ///< below: LIO for the window
   double ransac_threshold_mps = 0.15;  ///< RANSAC ego-velocity inlier threshold [m/s]
+  /// [m/s] recovery from a lost velocity (an IMU fault, a shock): when the velocity gate has
+  /// rejected (nearly) every detection for 3 windows and RANSAC re-acquires the radar's
+  /// ego-velocity, a disagreement beyond this with the estimate (median over the window's
+  /// frames) resets the estimate's velocity to the radar's, restarts the window without the
+  /// marginalisation prior (re-anchored where it is) and restarts the local map. 0 = never
+  /// (the estimate then follows the IMU: the robust Doppler loss ignores a radar that far off).
+  /// Only once the Doppler sign check has agreed and found the scale right (a still start).
+  double velocity_reset_mps = 1.0;
 
   // --- degeneracy and weighting (paper defaults) -------------------------------------
   double tau = 0.2;        ///< weak-direction eigenvalue ratio

@@ -144,6 +144,7 @@ std::string summary_json(const RunRecord& run, int indent) {
     if (r.diag.status != "ok" && r.diag.status != "startup") ++degraded;
   os << pad << "  \"scans_degraded\": " << degraded << ",\n";
   os << pad << "  \"scans_unfit\": " << run.counters.scans_unfit << ",\n";
+  os << pad << "  \"velocity_resets\": " << run.counters.velocity_resets << ",\n";
   os << pad << "  \"imu_rejected\": " << run.counters.imu_rejected << ",\n";
   os << pad << "  \"radar_rejected\": " << run.counters.radar_rejected << ",\n";
   os << pad << "  \"radar_frames_dropped_late\": " << run.counters.radar_frames_dropped_late << ",\n";

@@ -57,7 +57,7 @@ void collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, d
 }
 
 /// DESIGN.md 5 "Degraded input": the mode the window ran in and, when degraded, its status
-/// and reason.
+/// and reason (before any text the window's steps left).
 void classify_window(const Options& opt, bool first, bool lidar_on, bool radar_on, ScanDiagnostics* diag) {
   if (first) {
     diag->window_mode = "startup";
@@ -67,18 +67,18 @@ void classify_window(const Options& opt, bool first, bool lidar_on, bool radar_o
     diag->window_mode = "lio";
     if (opt.mode != Mode::kLio) {
       diag->status = "degraded_lio";
-      diag->message = "fewer than " + std::to_string(opt.min_radar_inliers) + " radar inliers";
+      prepend_message(&diag->message, "fewer than " + std::to_string(opt.min_radar_inliers) + " radar inliers");
     }
   } else if (radar_on) {
     diag->window_mode = "rio";
     if (opt.mode != Mode::kRio) {
       diag->status = "degraded_rio";
-      diag->message = "fewer than " + std::to_string(opt.min_plane_matches) + " plane matches";
+      prepend_message(&diag->message, "fewer than " + std::to_string(opt.min_plane_matches) + " plane matches");
     }
   } else {
     diag->window_mode = "imu";
     diag->status = "imu_only";
-    diag->message = "no radar inliers and no plane matches: IMU + prior only";
+    prepend_message(&diag->message, "no radar inliers and no plane matches: IMU + prior only");
   }
 }
 
@@ -283,13 +283,20 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     }
   }
   const double T_k = std::max(w.t_b - w.t_a, 1e-3);
-  if (w.first || need_reanchor) {
+  if (w.first || need_reanchor || reanchor_position) {
     const int s0 = traj->rot.segment(w.t_a).s;
     const double w_anchor = 1.0 / (opt.anchor_sigma * opt.anchor_sigma);
     const Vector3d p0 = w.first ? Vector3d::Zero() : traj->pos.position(w.t_a);
     const Matrix3d R_ref = w.first ? anchor_R0_ : traj->rot.rotation(w.t_a);
     P.add_residual(make_anchor_factor(*traj, w.t_a, p0, R_ref, &P.arena()), spline_blocks(P, *traj, s0, true),
                    solver::ResidualWeight(w.first ? w_anchor : 1e6));
+  }
+  if (reanchor_position && !w.first && !need_reanchor) {
+    // After a velocity reset the prior keeps the rotation and b_g only (reset_velocity_to_radar).
+    P.add_residual(make_bias_prior_factor(&ba, ba, &P.arena()), {id_ba},
+                   solver::ResidualWeight(1.0 / std::pow(opt.accel_bias_prior_sigma, 2)));
+  }
+  if (w.first || need_reanchor) {
     const Vector3d bg0 = w.first ? bias_init_g_ : bg;
     const Vector3d ba0 = w.first ? Vector3d::Zero() : ba;
     const double sigma_bg0 = w.first ? bias_init_g_sigma_ : opt.gyro_bias_prior_sigma;
@@ -387,6 +394,7 @@ void Estimator::Impl::marginalise_window(const solver::Problem& last, const solv
   }
   diag->prior_pos_info_trace = pos_trace;
   need_reanchor = prior.empty();
+  reanchor_position = false;
   if (!mr.ok) {
     notes.push_back("window " + std::to_string(diag->scan_id) + ": marginalisation failed: " +
                     mr.message);
@@ -472,6 +480,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   std::string gate_note;
   const std::vector<DopplerObs>& dop = filter_radar(frames, &diag, &gate_note);
   const bool radar_on = use_radar_mode && int(dop.size()) >= opt.min_radar_inliers;
+  // The radar re-acquired far from the estimate's velocity: the window starts again from it.
+  const bool velocity_reset = !first && radar_on && reset_velocity_to_radar(t_a, &diag);
 
   const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
 
@@ -558,6 +568,14 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   const bool lidar_on = matches > 0;
   classify_window(opt, first, lidar_on, radar_on, &diag);
   track_fit(first, L.possible, diag);
+  // A checkpoint for reset_velocity_to_radar: every sensor the window could use fitted, the
+  // radar with at least 3 in 4 detections inside the gate (on the six scenes and the real
+  // recording 99.5 % of windows keep more; an IMU fault's first window thins the gate), and
+  // no reset (whose window still carries the fault's IMU samples).
+  const bool fused = diag.status == "ok" || (!L.possible && radar_on);
+  if (ok && fused && !velocity_reset && (!use_radar_mode || 4 * diag.radar_inliers >= 3 * diag.radar_points))
+    checkpoint = {true, t_b, traj->pos.position(t_b), traj->pos.velocity(t_b)};
+
   if (scan) {
     note_lidar_point_times(*scan, t_a, t_b, &diag);
     note_lidar_point_ranges(*scan, &diag);

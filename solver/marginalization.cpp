@@ -85,6 +85,15 @@ ResidualId PriorFactor::add_view_to(Problem& problem) const {
   return add_prior_residual(problem, problem.arena().make<PriorView>(this));
 }
 
+void PriorFactor::clear() {
+  blocks_.clear();
+  J_.resize(0, 0);
+  H_.resize(0, 0);
+  r0_.resize(0);
+  b_.resize(0);
+  num_clamped_ = 0;
+}
+
 void PriorFactor::rebind(const std::vector<double*>& data) {
   for (std::size_t i = 0; i < blocks_.size() && i < data.size(); ++i) blocks_[i].data = data[i];
 }
@@ -136,14 +145,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   // The output is written only once the problem has been read in full: the problem may
   // hold this very prior by reference (PriorFactor::add_view_to).
   PriorFactor& out = *prior;
-  auto clear_prior = [&] {
-    out.blocks_.clear();
-    out.J_.resize(0, 0);
-    out.H_.resize(0, 0);
-    out.r0_.resize(0);
-    out.b_.resize(0);
-    out.num_clamped_ = 0;
-  };
+  auto clear_prior = [&] { out.clear(); };
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
 

@@ -37,6 +37,8 @@ class PriorFactor final : public ResidualBlock {
 
   PriorFactor() = default;
   bool empty() const { return blocks_.empty(); }
+  /// Drops the prior (no kept blocks): an estimate that restarts its window without it.
+  void clear();
   int dim() const override { return static_cast<int>(r0_.size()); }
   bool evaluate(double* residual, double* jacobian) const override;
 

@@ -53,7 +53,7 @@ bool load_options_node(const std::string& path, const YAML::Node& root, estimato
   TRAIL_D(gyro_bias_still_sigma_min)
   TRAIL_D(accel_bias_prior_sigma) TRAIL_D(anchor_sigma) TRAIL_D(new_cp_sigma_pos_m)
   TRAIL_D(new_cp_sigma_rot_rad) TRAIL_B(marginalize_doppler_nominal)
-  TRAIL_D(delta_v_mps) TRAIL_I(min_radar_inliers) TRAIL_D(ransac_threshold_mps) TRAIL_D(tau)
+  TRAIL_D(delta_v_mps) TRAIL_I(min_radar_inliers) TRAIL_D(ransac_threshold_mps) TRAIL_D(velocity_reset_mps) TRAIL_D(tau)
   TRAIL_D(cond_max) TRAIL_D(eta) TRAIL_D(sphericity_floor) TRAIL_D(gamma_max) TRAIL_I(min_normals) TRAIL_D(min_range_m) TRAIL_D(max_range_m)
   TRAIL_D(normal_voxel_m) TRAIL_I(max_normal_samples) TRAIL_I(max_normal_support)
   TRAIL_D(residual_voxel_m) TRAIL_I(max_plane_residuals)

@@ -109,8 +109,10 @@ inline void check_complete(const estimator::RunRecord& run) {
     if (r.has_pose) CHECK(r.T_W_I.t.allFinite());
   }
   CHECK(run.counters.scans_failed == 0);
-  // A completed run has not diverged: no divergence warning (Estimator::Impl::track_fit).
+  // A completed run has not diverged: no divergence warning (Estimator::Impl::track_fit),
+  // and no velocity had to be reset to the radar's (Options::velocity_reset_mps).
   for (const auto& n : run.notes) CHECK(n.rfind("warning: the estimate no longer fits", 0) != 0);
+  CHECK(run.counters.velocity_resets == 0);
 }
 
 }  // namespace trail::testing

@@ -187,3 +187,70 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   for (const auto& r : run.results)  // the run still yields a pose per scan after start-up
     if (r.diag.status != "startup") CHECK(r.has_pose);
 }
+
+namespace {
+/// The position error (estimate - truth, no alignment) of the last result before t.
+Eigen::Vector3d position_error_before(const testing::SimResult& sim, const estimator::RunRecord& run, double t) {
+  const estimator::ScanResult* last = nullptr;
+  for (const auto& r : run.results)
+    if (r.has_pose && r.t < t) last = &r;
+  REQUIRE(last != nullptr);
+  const sensors::StampedPose* g = &sim.gt.front();
+  for (const auto& p : sim.gt)
+    if (std::abs(p.t - last->t) < std::abs(g->t - last->t)) g = &p;
+  return last->T_W_I.t - g->T_W_I.t;
+}
+}  // namespace
+
+// An accelerometer that reads ten times the truth for one second (a shock, a saturated
+// sensor): the estimate's velocity runs tens of m/s off within the second, the radar's gate
+// locks out, and the robust Doppler loss gives the re-acquired radar no pull that far off.
+// Options::velocity_reset_mps resets the velocity to the radar's, from the last fully fused
+// window's position, and the run tracks again; with it off the estimate never returns.
+TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the radar's", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 12.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu)
+      if (s.t >= 5.0 && s.t < 6.0) s.acc *= 10.0;
+  };
+  auto reset_note = [](const estimator::RunRecord& run) {
+    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
+      return n.rfind("warning: the estimate's velocity was lost and reset to the radar's", 0) == 0;
+    });
+  };
+  const auto with = run_modes(spec, {Mode::kFull, Mode::kRio});
+  estimator::Options off;
+  off.velocity_reset_mps = 0.0;
+  const auto without = run_modes(spec, {Mode::kFull}, off);
+  // The drift the fault left: the change of the position error across it, to the end.
+  auto drift = [&](const testing::SimResult& sim, Mode m) {
+    const auto& run = sim.get(m).run;
+    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 5.0)).norm();
+  };
+  const double drift_off = drift(without, Mode::kFull);
+  CHECK(without.get(Mode::kFull).run.counters.velocity_resets == 0);
+  CHECK(drift_off > 100.0);
+  for (Mode m : {Mode::kFull, Mode::kRio}) {
+    const auto& r = with.get(m);
+    INFO(estimator::to_string(m) << ": drift " << drift(with, m) << " m with the reset, " << drift_off
+                                 << " m without (full); resets " << r.run.counters.velocity_resets << "; ATE "
+                                 << r.metrics.ate_rmse_m << " m (the fault's second included)");
+    REQUIRE(r.metrics.ok);
+    CHECK(r.run.counters.velocity_resets >= 1);
+    CHECK(reset_note(r.run) == 1);
+    CHECK(drift(with, m) < 0.5);
+    // Tracking again: every window of the last 3 s fused its sensors.
+    int late = 0, late_ok = 0;
+    for (const auto& res : r.run.results)
+      if (res.t > spec.duration_s - 3.0) {
+        ++late;
+        late_ok += res.diag.status == "ok" ? 1 : 0;
+      }
+    CHECK(late > 20);
+    CHECK(late_ok == late);
+    for (const auto& res : r.run.results) CHECK_FALSE(res.diag.status == "failed");
+  }
+}
+

@@ -207,7 +207,9 @@ TEST_CASE("input checks: radar Doppler in km/h is named once the sign check has 
     };
     return run_full(s);
   };
-  CHECK(note_with(run(3.6), "radar Doppler magnitudes are").find("Doppler unit or scale") != std::string::npos);
+  const auto kmh = run(3.6);
+  CHECK(note_with(kmh, "radar Doppler magnitudes are").find("Doppler unit or scale") != std::string::npos);
+  CHECK(kmh.counters.velocity_resets == 0);  // a radar 3.6x off is no velocity to reset to
   CHECK(notes_with(run(1.0), "radar Doppler magnitudes are") == 0);
 }
 

@@ -335,6 +335,13 @@ TEST_CASE("A reused Marginalizer gives marginalize()'s prior bit for bit, whatev
       CHECK(prior.add_to(P) == -1);
     } else {
       CHECK(prior.dim() > 0);
+      // clear() drops a prior as completely as a marginalisation that keeps nothing.
+      PriorFactor dropped = fresh;
+      dropped.clear();
+      CHECK(dropped.empty());
+      CHECK(dropped.dim() == 0);
+      CHECK(dropped.information().size() == 0);
+      CHECK(dropped.add_view_to(P) == -1);
     }
   }
 }
