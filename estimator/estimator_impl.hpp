@@ -368,6 +368,7 @@ struct Estimator::Impl {
   /// estimate, sets the window's velocity to the radar's, drops the prior and the map.
   /// Returns whether it did.
   bool reset_velocity_to_radar(double t_a, ScanDiagnostics* diag);
+  bool reduce_prior_to_rotation();
   double first_reset_t = 0.0, last_reset_t = 0.0;
   /// The end of the last window that fused every sensor it could use, with most radar
   /// detections in the gate: a reset within kCheckpointAge_s of it restarts from there.

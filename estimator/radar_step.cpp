@@ -550,6 +550,37 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
   return dop;
 }
 
+// The position control points and b_a, which a fault corrupts, marginalised out of the
+// prior; false (and the prior dropped) when nothing is left or the marginalisation fails.
+bool Estimator::Impl::reduce_prior_to_rotation() {
+  bool partial = false;
+  if (!prior.empty()) {
+    solver::Problem& Q = problems[kNominalProblem];
+    Q.clear();
+    prior.add_view_to(Q);  // block i of the prior is block id i of Q
+    bool aligned = Q.num_blocks() == prior.blocks().size() && prior_tags.size() == prior.blocks().size();
+    for (std::size_t i = 0; aligned && i < prior.blocks().size(); ++i)
+      aligned = Q.block_data(solver::BlockId(i)) == prior.blocks()[i].data;
+    std::vector<solver::BlockId> drop;
+    std::vector<BlockTag> kept;
+    for (std::size_t i = 0; aligned && i < prior_tags.size(); ++i) {
+      if (prior_tags[i].kind == BlockTag::kPos || prior_tags[i].kind == BlockTag::kBa)
+        drop.push_back(solver::BlockId(i));
+      else
+        kept.push_back(prior_tags[i]);
+    }
+    solver::MarginalizationResult mr;
+    if (aligned) marginalizer.run(Q, drop, {}, &mr, nullptr, &prior);  // reads Q in full, then writes prior
+    partial = aligned && mr.ok && !prior.empty() && prior.blocks().size() == kept.size();
+    if (partial) prior_tags = kept;
+  }
+  if (!partial) {
+    prior.clear();
+    prior_tags.clear();
+  }
+  return partial;
+}
+
 // Recovery from a lost velocity. An IMU fault (a shock, a saturated or mis-scaled
 // accelerometer) can carry the estimate's velocity metres per second away within a window;
 // the gate then rejects every detection, the map no longer matches, and the robust Doppler
@@ -558,13 +589,13 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
 // ego-velocity disagrees with the estimate by more than velocity_reset_mps, the window starts
 // again from the radar: the position control points from the window's first segment on move
 // to a constant velocity, the radar's rotated into the world with the window's rotation (the
-// gyro's: a shock rarely corrupts it), the prior keeps only its rotation and b_g (below) and
-// the window anchors p(t_a) and yaw. p(t_a) is the checkpoint's position (the end of the last window that
-// fused its sensors with most radar detections in the gate) carried on at the mean of its
-// velocity and the radar's, when the checkpoint is at most kCheckpointAge_s old (a fault of a
-// second, its lockouts and resets), or else the last reset's (a lasting fault: the resets
-// then chain into a radar odometry); otherwise the drifted p(t_a) stays.
-// The local map, which the drifted windows have filled, restarts with the scans.
+// gyro's: a shock rarely corrupts it), the prior keeps only its rotation and b_g, and the
+// window anchors p(t_a) and yaw. p(t_a) is the checkpoint's position (the end of the last
+// window that fused its sensors with most radar detections in the gate) carried on at the mean
+// of its velocity and the radar's, when the checkpoint is at most kCheckpointAge_s old (a fault
+// of a second, its lockouts and resets), or else the last reset's (a lasting fault: the resets
+// then chain into a radar odometry); otherwise the drifted p(t_a) stays. The local map, which
+// the drifted windows have filled, restarts with the scans.
 bool Estimator::Impl::reset_velocity_to_radar(double t_a, ScanDiagnostics* diag) {
   if (!(opt.velocity_reset_mps > 0.0) || !radar_scratch.gate_locked || radar_scratch.reacquired.empty()) return false;
   // Only a radar the checks found right in sign and scale (a km/h Doppler also locks the
@@ -601,30 +632,8 @@ bool Estimator::Impl::reset_velocity_to_radar(double t_a, ScanDiagnostics* diag)
   for (std::size_t k = 0; k < new_cp_p.size(); ++k)
     if (new_cp_lo + k >= i0 && new_cp_lo + k < traj->size()) new_cp_p[k] = traj->pos.cp(new_cp_lo + k);
   // The prior keeps the rotation and b_g (the gyro was not at fault; in `rio` nothing else
-  // holds the heading): the position control points and b_a, which the fault corrupted, are
-  // marginalised out of it, and the window anchors p(t_a) instead (reanchor_position).
-  bool partial = false;
-  if (!prior.empty()) {
-    solver::Problem& Q = problems[kNominalProblem];
-    Q.clear();
-    prior.add_view_to(Q);  // block i of the prior is block id i of Q
-    std::vector<solver::BlockId> drop;
-    std::vector<BlockTag> kept;
-    for (std::size_t i = 0; i < prior_tags.size(); ++i) {
-      if (prior_tags[i].kind == BlockTag::kPos || prior_tags[i].kind == BlockTag::kBa)
-        drop.push_back(solver::BlockId(i));
-      else
-        kept.push_back(prior_tags[i]);
-    }
-    solver::MarginalizationResult mr;
-    marginalizer.run(Q, drop, {}, &mr, nullptr, &prior);  // reads Q in full before writing prior
-    partial = mr.ok && !prior.empty() && prior.blocks().size() == kept.size();
-    if (partial) prior_tags = kept;
-  }
-  if (!partial) {
-    prior.clear();
-    prior_tags.clear();
-  }
+  // holds the heading); the window anchors p(t_a) instead of the prior's positions.
+  const bool partial = reduce_prior_to_rotation();
   need_reanchor = !partial;
   reanchor_position = partial;
   // A lasting fault leaves no fused window: the next reset chains from this one (its start
