@@ -147,7 +147,9 @@ class Estimator {
   /// Start-up notes, the input checks' findings and the divergence watch, in order, one line
   /// each: "warning: ..." a likely problem in the input, the calibration or the estimate (the
   /// text names what to check; "warning: the estimate no longer fits the measurements" when
-  /// most recent windows kept none of their data: counters().scans_unfit), "ok: ..." a check
+  /// most recent windows kept none of their data: counters().scans_unfit; "warning: the
+  /// estimate's velocity was lost and reset to the radar's" after Options::velocity_reset_mps
+  /// recovered it: counters().velocity_resets, each reset window's message), "ok: ..." a check
   /// that found nothing wrong, anything else information (e.g. a check that could not decide,
   /// a start while moving). A live embedder can poll it between process() calls.
   const std::vector<std::string>& notes() const;
