@@ -107,11 +107,12 @@ std::vector<ScanResult> Estimator::finish() {
   I.conclude_lidar_tilt();
   I.conclude_lidar_time_offset();
   if (I.counters.velocity_resets > 0) {
-    char buf[400];
+    char buf[480];
     std::snprintf(buf, sizeof buf,
                   "warning: the estimate's velocity was lost and reset to the radar's %lld time(s) (from t = %.2f to "
-                  "%.2f s; velocity_reset_mps %.2f): an IMU fault or shock? Each reset restarted the window without "
-                  "its prior and the local map; the position drift before it stays in the estimate",
+                  "%.2f s; velocity_reset_mps %.2f): an IMU fault or shock? Each reset carried the position on from "
+                  "the last fused window at the radar's velocity, kept the rotation and gyro bias of the prior and "
+                  "restarted the local map (see the windows' messages); the poses in between are not to be trusted",
                   static_cast<long long>(I.counters.velocity_resets), I.first_reset_t, I.last_reset_t,
                   I.opt.velocity_reset_mps);
     I.notes.push_back(buf);

@@ -184,6 +184,10 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   INFO("unfit windows " << run.counters.scans_unfit << " of " << run.results.size());
   CHECK(run.counters.scans_unfit >= 10);
   CHECK(diverged_note(run) == 1);
+  // The fault begins 2 s into the walk, before the Doppler sign check has agreed with the
+  // IMU (it concludes only at the end, on the diverged estimate): a radar not yet checked is no
+  // velocity to reset to (Options::velocity_reset_mps), so none is reset.
+  CHECK(run.counters.velocity_resets == 0);
   for (const auto& r : run.results)  // the run still yields a pose per scan after start-up
     if (r.diag.status != "startup") CHECK(r.has_pose);
 }
