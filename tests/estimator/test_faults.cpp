@@ -254,6 +254,13 @@ TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the 
       }
     CHECK(late > 20);
     CHECK(late_ok == late);
+    // The reset keeps the prior's gyro bias (reduce_prior_to_rotation): dropping the whole
+    // prior moved b_g by 0.1 rad/s, and `rio`'s heading with it.
+    const estimator::ScanResult* before = nullptr;
+    for (const auto& res : r.run.results)
+      if (res.has_pose && res.t < 5.0) before = &res;
+    REQUIRE(before != nullptr);
+    CHECK((r.run.results.back().b_g - before->b_g).lpNorm<Eigen::Infinity>() < 1e-3);
     for (const auto& res : r.run.results) CHECK_FALSE(res.diag.status == "failed");
   }
 }
