@@ -71,7 +71,9 @@ struct Options {
   /// frames) resets the estimate's velocity to the radar's, restarts the window without the
   /// marginalisation prior (re-anchored where it is) and restarts the local map. 0 = never
   /// (the estimate then follows the IMU: the robust Doppler loss ignores a radar that far off).
-  /// Only once the Doppler sign check has agreed and found the scale right (a still start).
+  /// Only once the Doppler sign check has agreed and found the scale right (a still start), or,
+  /// after a start in motion, once 50 moving frames have passed 3 in 4 detections through the
+  /// gate (a radar of the wrong sign or unit fails it in motion).
   double velocity_reset_mps = 1.0;
 
   // --- degeneracy and weighting (paper defaults) -------------------------------------

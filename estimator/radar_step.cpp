@@ -514,6 +514,11 @@ const std::vector<Estimator::Impl::DopplerObs>& Estimator::Impl::filter_radar(
       if (!sign_check_done) check_doppler_sign(f, v_pred);
       frontend::filterByVelocity(f.detections, v_pred, ro, &fr);
       if (!heading_check.done) check_radar_heading(f, v_pred, fr);
+      // In motion a radar of the wrong sign or unit fails the gate: frames that pass 3 in 4
+      // detections vouch for it (reset_velocity_to_radar, after a start in motion).
+      if (v_pred.norm() > kAlignMinSpeed && f.detections.size() >= std::size_t(4 * opt.min_radar_inliers) &&
+          4 * fr.inliers.size() >= 3 * f.detections.size())
+        ++radar_gate_verified;
     } else {
       frontend::EgoVelocityOptions eo;
       eo.inlier_threshold_mps = opt.ransac_threshold_mps;
@@ -599,8 +604,10 @@ bool Estimator::Impl::reduce_prior_to_rotation() {
 bool Estimator::Impl::reset_velocity_to_radar(double t_a, ScanDiagnostics* diag) {
   if (!(opt.velocity_reset_mps > 0.0) || !radar_scratch.gate_locked || radar_scratch.reacquired.empty()) return false;
   // Only a radar the checks found right in sign and scale (a km/h Doppler also locks the
-  // gate out, and its RANSAC fit is 3.6x the truth).
-  if (!doppler_sign_agreed || doppler_scale_warned || radar_rotation_warned) return false;
+  // gate out, and its RANSAC fit is 3.6x the truth), or, after a start in motion (no sign
+  // check), one whose frames passed the gate in motion kResetVerifiedFrames times.
+  const bool vouched = doppler_sign_agreed || radar_gate_verified >= kResetVerifiedFrames;
+  if (!vouched || doppler_scale_warned || radar_rotation_warned) return false;
   std::vector<double> off;
   Vector3d v_sum = Vector3d::Zero();
   for (const auto& [t, v_R] : radar_scratch.reacquired) {

@@ -265,3 +265,37 @@ TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the 
   }
 }
 
+// After a start in motion there is no Doppler sign check (it needs a still start): the radar
+// earns the reset by passing the gate in motion (50 frames with 3 in 4 detections), and the
+// same one-second accelerometer fault is then recovered from.
+TEST_CASE("faults: after a start in motion the reset waits for the radar to pass the gate, then recovers",
+          "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 15.0;
+  const double t_on = 3.0;  // the walk begins at 2 s: the estimator's first data are in motion
+  auto moving_start = [t_on](estimator::InputChunk& in) {
+    auto early_imu = [t_on](const sensors::ImuSample& s) { return s.t < t_on; };
+    auto early_radar = [t_on](const sensors::RadarFrame& f) { return f.t < t_on; };
+    in.imu.erase(std::remove_if(in.imu.begin(), in.imu.end(), early_imu), in.imu.end());
+    in.radar.erase(std::remove_if(in.radar.begin(), in.radar.end(), early_radar), in.radar.end());
+    if (in.has_scan && in.scan.t_start < t_on) in.has_scan = false;
+  };
+  spec.tamper = [&](estimator::InputChunk& in, std::int64_t) {
+    moving_start(in);
+    for (auto& s : in.imu)
+      if (s.t >= 10.0 && s.t < 11.0) s.acc *= 10.0;
+  };
+  const auto with = run_modes(spec, {Mode::kFull});
+  const auto& run = with.get(Mode::kFull).run;
+  const bool moving = std::any_of(run.notes.begin(), run.notes.end(), [](const std::string& n) {
+    return n.rfind("radar Doppler sign not checked", 0) == 0;
+  });
+  REQUIRE(moving);
+  const Eigen::Vector3d e0 = position_error_before(with, run, 10.0);
+  const Eigen::Vector3d e1 = position_error_before(with, run, spec.duration_s + 1.0);
+  INFO("resets " << run.counters.velocity_resets << ", drift " << (e1 - e0).norm() << " m");
+  CHECK(run.counters.velocity_resets >= 1);
+  CHECK((e1 - e0).norm() < 0.5);
+}
+
