@@ -142,6 +142,7 @@ struct Estimator::Impl {
   bool radar_rotation_warned = false;  ///< the sign check found the radar's velocity turned > 45 deg
   bool doppler_sign_agreed = false;   ///< the sign check's verdict was "agrees"
   bool doppler_scale_warned = false;  ///< it found the Doppler's magnitudes off (a unit?)
+  bool radar_angle_warned = false;    ///< it found the radar's velocity turned > kRadarAngleWarn
   std::int64_t radar_gate_verified = 0;  ///< moving frames whose gate kept 3 in 4 detections
   static constexpr std::int64_t kResetVerifiedFrames = 50;
   int gate_miss_windows = 0;  ///< consecutive windows whose velocity gate rejected 3 in 4 or more

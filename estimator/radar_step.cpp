@@ -97,6 +97,7 @@ void Estimator::Impl::conclude_doppler_sign() {
   double turned = 0.0;
   if (sign_angle.size() >= std::size_t(kSignVotes / 2)) turned = upper_median(sign_angle);
   if (turned > kRadarAngleWarn && turned < kRadarFlipAngle) {
+    radar_angle_warned = true;
     const bool votes_void = turned > kRadarVotesVoidAngle;
     radar_rotation_warned = votes_void;  // too far turned for RANSAC re-acquisition too
     // With the LiDAR in use the estimated velocity follows its map, so the angle is the
@@ -607,7 +608,9 @@ bool Estimator::Impl::reset_velocity_to_radar(double t_a, ScanDiagnostics* diag)
   // gate out, and its RANSAC fit is 3.6x the truth), or, after a start in motion (no sign
   // check), one whose frames passed the gate in motion kResetVerifiedFrames times.
   const bool vouched = doppler_sign_agreed || radar_gate_verified >= kResetVerifiedFrames;
-  if (!vouched || doppler_scale_warned || radar_rotation_warned) return false;
+  // Nor a radar whose velocity the sign check found turned (a rotation error: at speed its
+  // fit parts from the estimate by more than the threshold without any fault).
+  if (!vouched || doppler_scale_warned || radar_rotation_warned || radar_angle_warned) return false;
   std::vector<double> off;
   Vector3d v_sum = Vector3d::Zero();
   for (const auto& [t, v_R] : radar_scratch.reacquired) {
