@@ -368,8 +368,8 @@ struct Estimator::Impl {
     std::vector<std::pair<double, Vector3d>> reacquired;  ///< then: (t, v_R) of each frame's fit
   } radar_scratch;
   /// Options::velocity_reset_mps: after a re-acquisition whose fits disagree with the
-  /// estimate, sets the window's velocity to the radar's, drops the prior and the map.
-  /// Returns whether it did.
+  /// estimate, sets the window's velocity to the radar's, its position from a checkpoint,
+  /// reduces the prior to its rotation and b_g and restarts the map. Returns whether it did.
   bool reset_velocity_to_radar(double t_a, ScanDiagnostics* diag);
   bool reduce_prior_to_rotation();
   double first_reset_t = 0.0, last_reset_t = 0.0;

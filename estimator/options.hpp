@@ -66,14 +66,15 @@ struct Options {
   int min_radar_inliers = 5;      ///< below: LIO for the window
   double ransac_threshold_mps = 0.15;  ///< RANSAC ego-velocity inlier threshold [m/s]
   /// [m/s] recovery from a lost velocity (an IMU fault, a shock): when the velocity gate has
-  /// rejected (nearly) every detection for 3 windows and RANSAC re-acquires the radar's
+  /// rejected 3 in 4 detections or more for 3 windows and RANSAC re-acquires the radar's
   /// ego-velocity, a disagreement beyond this with the estimate (median over the window's
-  /// frames) resets the estimate's velocity to the radar's, restarts the window without the
-  /// marginalisation prior (re-anchored where it is) and restarts the local map. 0 = never
-  /// (the estimate then follows the IMU: the robust Doppler loss ignores a radar that far off).
-  /// Only once the Doppler sign check has agreed and found the scale right (a still start), or,
-  /// after a start in motion, once 50 moving frames have passed 3 in 4 detections through the
-  /// gate (a radar of the wrong sign or unit fails it in motion).
+  /// frames) resets the window's velocity to the radar's, carries the position on from the last
+  /// fused window (at most 2 s old), keeps only the rotation and b_g of the marginalisation
+  /// prior and restarts the local map. 0 = never (the estimate then follows the IMU: the robust
+  /// Doppler loss ignores a radar that far off). Only once the Doppler sign check has agreed
+  /// and found the scale right (a still start), or, after a start in motion, once 50 moving
+  /// frames have passed 3 in 4 detections through the gate (a radar of the wrong sign or unit
+  /// fails it in motion); never to a radar the sign check found turned beyond 10 deg.
   double velocity_reset_mps = 1.0;
 
   // --- degeneracy and weighting (paper defaults) -------------------------------------
