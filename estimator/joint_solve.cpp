@@ -68,7 +68,20 @@ void Estimator::Impl::track_fit(bool first, bool lidar_possible, const ScanDiagn
   unfit_t[std::size_t(unfit_pos)] = diag.t;
   unfit_pos = (unfit_pos + 1) % kUnfitSpan;
   const int unfit_count = int(std::bitset<kUnfitSpan>(unfit_mask).count());
-  if (unfit_warned || unfit_count < kUnfitWindows) return;
+  if (unfit_warned) {
+    // A whole span fit again (after velocity resets, say): said once, and a later divergence
+    // is warned again.
+    if (unfit_mask != 0) return;
+    unfit_warned = false;
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "ok: the estimate fits the measurements again: the %d windows from t = %.2f s kept their data "
+                  "(%lld velocity reset(s) so far)",
+                  kUnfitSpan, unfit_t[std::size_t(unfit_pos)], static_cast<long long>(counters.velocity_resets));
+    notes.push_back(buf);
+    return;
+  }
+  if (unfit_count < kUnfitWindows) return;
   unfit_warned = true;
   // The oldest unfit window of the span: bit i is i windows back.
   int back = kUnfitSpan - 1;

@@ -188,6 +188,9 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   // IMU (it concludes only at the end, on the diverged estimate): a radar not yet checked is no
   // velocity to reset to (Options::velocity_reset_mps), so none is reset.
   CHECK(run.counters.velocity_resets == 0);
+  CHECK(std::none_of(run.notes.begin(), run.notes.end(), [](const std::string& n) {
+    return n.rfind("ok: the estimate fits the measurements again", 0) == 0;
+  }));
   for (const auto& r : run.results)  // the run still yields a pose per scan after start-up
     if (r.diag.status != "startup") CHECK(r.has_pose);
 }
@@ -297,5 +300,38 @@ TEST_CASE("faults: after a start in motion the reset waits for the radar to pass
   INFO("resets " << run.counters.velocity_resets << ", drift " << (e1 - e0).norm() << " m");
   CHECK(run.counters.velocity_resets >= 1);
   CHECK((e1 - e0).norm() < 0.5);
+}
+
+// A four-second accelerometer fault outlasts the divergence watch's count (10 of 20 windows
+// unfit) even with the velocity resets; once a whole span of windows fits again the run says
+// so, with the time it began.
+TEST_CASE("faults: the divergence watch says when the estimate fits the measurements again", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 16.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu)
+      if (s.t >= 5.0 && s.t < 9.0) s.acc *= 10.0;
+  };
+  const auto sim = run_modes(spec, {Mode::kFull});
+  const auto& run = sim.get(Mode::kFull).run;
+  auto notes_starting = [&](const std::string& head) {
+    std::vector<std::string> out;
+    for (const auto& n : run.notes)
+      if (n.rfind(head, 0) == 0) out.push_back(n);
+    return out;
+  };
+  const auto diverged = notes_starting("warning: the estimate no longer fits the measurements");
+  const auto again = notes_starting("ok: the estimate fits the measurements again");
+  INFO("resets " << run.counters.velocity_resets << ", unfit " << run.counters.scans_unfit);
+  CHECK(run.counters.velocity_resets >= 1);
+  REQUIRE(diverged.size() == 1);
+  REQUIRE(again.size() == 1);
+  // "... the 20 windows from t = T s kept their data": T after the fault ended.
+  const std::size_t at = again.front().find("from t = ");
+  REQUIRE(at != std::string::npos);
+  const double t_again = std::stod(again.front().substr(at + 9));
+  CHECK(t_again > 9.0);
+  CHECK(t_again < spec.duration_s - 2.0);
 }
 
