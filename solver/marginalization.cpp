@@ -145,7 +145,6 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   // The output is written only once the problem has been read in full: the problem may
   // hold this very prior by reference (PriorFactor::add_view_to).
   PriorFactor& out = *prior;
-  auto clear_prior = [&] { out.clear(); };
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
 
@@ -293,7 +292,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
 
   auto fail = [&](const char* why) {
     res.message = why;
-    clear_prior();
+    out.clear();
   };
   // Schur complement with a pseudo-inverse of H_mm (guards a rank-deficient removed part):
   // H* = H_kk - H_km H_mm^+ H_mk, b* = g_k - H_km H_mm^+ g_m, each product into kept memory.
@@ -322,7 +321,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
     for (int i = j + 1; i < nk; ++i) Hs(i, j) = Hs(j, i) = 0.5 * (Hs(i, j) + Hs(j, i));
 
   if (nk == 0) {
-    clear_prior();
+    out.clear();
     res.ok = true;
     res.message = "no kept blocks";
     return;

@@ -6,6 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
 
 #include "sim_run.hpp"
 
@@ -13,6 +16,22 @@ using namespace trail;
 using estimator::Mode;
 using testing::run_modes;
 using testing::SimSpec;
+
+namespace {
+/// The run's notes that begin with `head`.
+std::vector<std::string> notes_starting(const estimator::RunRecord& run, const std::string& head) {
+  std::vector<std::string> out;
+  for (const auto& n : run.notes)
+    if (n.rfind(head, 0) == 0) out.push_back(n);
+  return out;
+}
+
+/// An accelerometer fault: the chunk's samples in [t0, t1) read k times the truth.
+void scale_accel(estimator::InputChunk& in, double t0, double t1, double k) {
+  for (auto& s : in.imu)
+    if (s.t >= t0 && s.t < t1) s.acc *= k;
+}
+}  // namespace
 
 TEST_CASE("faults: an IMU sample going back in time is rejected and the run goes on",
           "[odometry][faults]") {
@@ -143,9 +162,7 @@ TEST_CASE("faults: an oversized LOS-noise correction is capped, not followed off
     return o;
   };
   auto capped_note = [](const estimator::RunRecord& run) {
-    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
-      return n.rfind("warning: doppler_los_sigma: the errors-in-variables correction was capped", 0) == 0;
-    });
+    return notes_starting(run, "warning: doppler_los_sigma: the errors-in-variables correction was capped").size();
   };
   const auto big = run_modes(spec, {Mode::kFull}, with_sigma(12.0));
   const auto& run = big.get(Mode::kFull);
@@ -168,16 +185,13 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   spec.scene = "building";
   spec.duration_s = 9.0;
   auto diverged_note = [](const estimator::RunRecord& run) {
-    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
-      return n.rfind("warning: the estimate no longer fits the measurements", 0) == 0;
-    });
+    return notes_starting(run, "warning: the estimate no longer fits the measurements").size();
   };
   const auto clean = run_modes(spec, {Mode::kFull});
   CHECK(clean.get(Mode::kFull).run.counters.scans_unfit == 0);
   CHECK(diverged_note(clean.get(Mode::kFull).run) == 0);
   spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
-    for (auto& s : in.imu)
-      if (s.t >= 4.0) s.acc *= 10.0;
+    scale_accel(in, 4.0, std::numeric_limits<double>::infinity(), 10.0);
   };
   const auto bad = run_modes(spec, {Mode::kFull});
   const auto& run = bad.get(Mode::kFull).run;
@@ -188,9 +202,7 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   // IMU (it concludes only at the end, on the diverged estimate): a radar not yet checked is no
   // velocity to reset to (Options::velocity_reset_mps), so none is reset.
   CHECK(run.counters.velocity_resets == 0);
-  CHECK(std::none_of(run.notes.begin(), run.notes.end(), [](const std::string& n) {
-    return n.rfind("ok: the estimate fits the measurements again", 0) == 0;
-  }));
+  CHECK(notes_starting(run, "ok: the estimate fits the measurements again").empty());
   for (const auto& r : run.results)  // the run still yields a pose per scan after start-up
     if (r.diag.status != "startup") CHECK(r.has_pose);
 }
@@ -218,14 +230,9 @@ TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the 
   SimSpec spec;
   spec.scene = "building";
   spec.duration_s = 12.0;
-  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
-    for (auto& s : in.imu)
-      if (s.t >= 5.0 && s.t < 6.0) s.acc *= 10.0;
-  };
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_accel(in, 5.0, 6.0, 10.0); };
   auto reset_note = [](const estimator::RunRecord& run) {
-    return std::count_if(run.notes.begin(), run.notes.end(), [](const std::string& n) {
-      return n.rfind("warning: the estimate's velocity was lost and reset to the radar's", 0) == 0;
-    });
+    return notes_starting(run, "warning: the estimate's velocity was lost and reset to the radar's").size();
   };
   const auto with = run_modes(spec, {Mode::kFull, Mode::kRio});
   estimator::Options off;
@@ -286,15 +293,11 @@ TEST_CASE("faults: after a start in motion the reset waits for the radar to pass
   };
   spec.tamper = [&](estimator::InputChunk& in, std::int64_t) {
     moving_start(in);
-    for (auto& s : in.imu)
-      if (s.t >= 10.0 && s.t < 11.0) s.acc *= 10.0;
+    scale_accel(in, 10.0, 11.0, 10.0);
   };
   const auto with = run_modes(spec, {Mode::kFull});
   const auto& run = with.get(Mode::kFull).run;
-  const bool moving = std::any_of(run.notes.begin(), run.notes.end(), [](const std::string& n) {
-    return n.rfind("radar Doppler sign not checked", 0) == 0;
-  });
-  REQUIRE(moving);
+  REQUIRE(!notes_starting(run, "radar Doppler sign not checked").empty());
   const Eigen::Vector3d e0 = position_error_before(with, run, 10.0);
   const Eigen::Vector3d e1 = position_error_before(with, run, spec.duration_s + 1.0);
   INFO("resets " << run.counters.velocity_resets << ", drift " << (e1 - e0).norm() << " m");
@@ -309,20 +312,11 @@ TEST_CASE("faults: the divergence watch says when the estimate fits the measurem
   SimSpec spec;
   spec.scene = "building";
   spec.duration_s = 16.0;
-  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
-    for (auto& s : in.imu)
-      if (s.t >= 5.0 && s.t < 9.0) s.acc *= 10.0;
-  };
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_accel(in, 5.0, 9.0, 10.0); };
   const auto sim = run_modes(spec, {Mode::kFull});
   const auto& run = sim.get(Mode::kFull).run;
-  auto notes_starting = [&](const std::string& head) {
-    std::vector<std::string> out;
-    for (const auto& n : run.notes)
-      if (n.rfind(head, 0) == 0) out.push_back(n);
-    return out;
-  };
-  const auto diverged = notes_starting("warning: the estimate no longer fits the measurements");
-  const auto again = notes_starting("ok: the estimate fits the measurements again");
+  const auto diverged = notes_starting(run, "warning: the estimate no longer fits the measurements");
+  const auto again = notes_starting(run, "ok: the estimate fits the measurements again");
   INFO("resets " << run.counters.velocity_resets << ", unfit " << run.counters.scans_unfit);
   CHECK(run.counters.velocity_resets >= 1);
   REQUIRE(diverged.size() == 1);
