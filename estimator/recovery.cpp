@@ -1,0 +1,131 @@
+// Recovery from a lost velocity (Options::velocity_reset_mps): after the radar's gate has
+// locked out and RANSAC re-acquired it far from the estimate, the window starts again from
+// the radar (reset_velocity_to_radar), keeping the prior's rotation and gyro bias
+// (reduce_prior_to_rotation). Called from run_window after the radar filter.
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "estimator/estimator_impl.hpp"
+#include "spline/residuals.hpp"
+
+namespace trail::estimator {
+
+using namespace detail;
+
+// The position control points and b_a, which a fault corrupts, marginalised out of the
+// prior; false (and the prior dropped) when nothing is left or the marginalisation fails.
+bool Estimator::Impl::reduce_prior_to_rotation() {
+  bool partial = false;
+  if (!prior.empty()) {
+    solver::Problem& Q = problems[kNominalProblem];
+    Q.clear();
+    prior.add_view_to(Q);  // block i of the prior is block id i of Q
+    bool aligned = Q.num_blocks() == prior.blocks().size() && prior_tags.size() == prior.blocks().size();
+    for (std::size_t i = 0; aligned && i < prior.blocks().size(); ++i)
+      aligned = Q.block_data(solver::BlockId(i)) == prior.blocks()[i].data;
+    std::vector<solver::BlockId> drop;
+    std::vector<BlockTag> kept;
+    for (std::size_t i = 0; aligned && i < prior_tags.size(); ++i) {
+      if (prior_tags[i].kind == BlockTag::kPos || prior_tags[i].kind == BlockTag::kBa)
+        drop.push_back(solver::BlockId(i));
+      else
+        kept.push_back(prior_tags[i]);
+    }
+    solver::MarginalizationResult mr;
+    if (aligned) marginalizer.run(Q, drop, {}, &mr, nullptr, &prior);  // reads Q in full, then writes prior
+    partial = aligned && mr.ok && !prior.empty() && prior.blocks().size() == kept.size();
+    if (partial) prior_tags = kept;
+  }
+  if (!partial) {
+    prior.clear();
+    prior_tags.clear();
+  }
+  return partial;
+}
+
+// Recovery from a lost velocity. An IMU fault (a shock, a saturated or mis-scaled
+// accelerometer) can carry the estimate's velocity metres per second away within a window;
+// the gate then rejects every detection, the map no longer matches, and the robust Doppler
+// loss gives the re-acquired radar no pull at that distance: the estimate follows the IMU off
+// for good (tunnel, accelerometer x10 for 1 s: 1.6 km ATE over 62 s). When the re-acquired
+// ego-velocity disagrees with the estimate by more than velocity_reset_mps, the window starts
+// again from the radar: the position control points from the window's first segment on move
+// to a constant velocity, the radar's rotated into the world with the window's rotation (the
+// gyro's: a shock rarely corrupts it), the prior keeps only its rotation and b_g, and the
+// window anchors p(t_a) and yaw. p(t_a) is the checkpoint's position (the end of the last
+// window that fused its sensors with most radar detections in the gate) carried on at the mean
+// of its velocity and the radar's, when the checkpoint is at most kCheckpointAge_s old (a fault
+// of a second, its lockouts and resets), or else the last reset's (a lasting fault: the resets
+// then chain into a radar odometry); otherwise the drifted p(t_a) stays. The local map, which
+// the drifted windows have filled, restarts with the scans.
+bool Estimator::Impl::reset_velocity_to_radar(double t_a, ScanDiagnostics* diag) {
+  if (!(opt.velocity_reset_mps > 0.0) || !radar_scratch.gate_locked || radar_scratch.reacquired.empty()) return false;
+  // Only a radar the checks found right in sign and scale (a km/h Doppler also locks the
+  // gate out, and its RANSAC fit is 3.6x the truth), or, after a start in motion (no sign
+  // check), one whose frames passed the gate in motion kResetVerifiedFrames times.
+  const bool vouched = doppler_sign_agreed || radar_gate_verified >= kResetVerifiedFrames;
+  // Nor a radar whose velocity the sign check found turned (a rotation error: at speed its
+  // fit parts from the estimate by more than the threshold without any fault).
+  if (!vouched || doppler_scale_warned || radar_rotation_warned || radar_angle_warned) return false;
+  std::vector<double> off;
+  Vector3d v_sum = Vector3d::Zero();
+  for (const auto& [t, v_R] : radar_scratch.reacquired) {
+    if (!traj->contains(t)) continue;
+    off.push_back((v_R - spline::radar_velocity(*traj, t, T_I_R)).norm());
+    // v_R = R_R_I (R_W_I^T v_W + omega x t_I_R), solved for v_W.
+    const Matrix3d R_W_I = traj->rot.rotation(t);
+    const Vector3d omega = traj->rot.angular_velocity(t);
+    v_sum += R_W_I * (T_I_R.R * v_R - omega.cross(T_I_R.t));
+  }
+  if (off.empty()) return false;
+  const double disagreement = upper_median(off);
+  if (!(disagreement > opt.velocity_reset_mps)) return false;
+  const Vector3d v_W = v_sum / double(off.size());
+  auto recent = [&](const Checkpoint& c) { return c.valid && t_a >= c.t && t_a - c.t <= kCheckpointAge_s; };
+  const bool from_checkpoint = recent(checkpoint) || recent(reset_checkpoint);
+  const Checkpoint& from = recent(checkpoint) ? checkpoint : reset_checkpoint;
+  const Vector3d p_now = traj->pos.position(t_a);
+  // From the checkpoint at the mean of its velocity and the radar's (exact under a constant
+  // acceleration).
+  const Vector3d p_a = from_checkpoint ? Vector3d(from.p + 0.5 * (from.v + v_W) * (t_a - from.t)) : p_now;
+  const double from_t = from.t;
+  const std::size_t i0 = std::size_t(std::max(0, traj->pos.segment(t_a).s));
+  // Control point i sits at t_{i-1} (extend_spline): a line through them is the spline's.
+  for (std::size_t i = i0; i < traj->size(); ++i)
+    traj->pos.cp(i) = v_W * (traj->t0() + (double(i) - 1.0) * traj->dt() - t_a);
+  const Vector3d shift = p_a - traj->pos.position(t_a);
+  for (std::size_t i = i0; i < traj->size(); ++i) traj->pos.cp(i) += shift;
+  for (std::size_t k = 0; k < new_cp_p.size(); ++k)
+    if (new_cp_lo + k >= i0 && new_cp_lo + k < traj->size()) new_cp_p[k] = traj->pos.cp(new_cp_lo + k);
+  // The prior keeps the rotation and b_g (the gyro was not at fault; in `rio` nothing else
+  // holds the heading); the window anchors p(t_a) instead of the prior's positions.
+  const bool partial = reduce_prior_to_rotation();
+  need_reanchor = !partial;
+  reanchor_position = partial;
+  // A lasting fault leaves no fused window: the next reset chains from this one (its start
+  // and the radar's velocity; the window's end still carries the faulty IMU).
+  reset_checkpoint = {true, t_a, p_a, v_W};
+  const bool map_restarted = !map.empty();
+  map.clear();
+  gate_miss_windows = 0;
+  ++counters.velocity_resets;
+  if (counters.velocity_resets == 1) first_reset_t = diag->t;
+  last_reset_t = diag->t;
+  char buf[320];
+  if (from_checkpoint)
+    std::snprintf(buf, sizeof buf,
+                  "velocity reset to the radar's [%.2f %.2f %.2f] m/s (world; the estimate's was %.2f m/s off), "
+                  "position from t = %.2f s (moved %.2f m)%s",
+                  v_W.x(), v_W.y(), v_W.z(), disagreement, from_t, (p_a - p_now).norm(),
+                  map_restarted ? "; local map restarted" : "");
+  else
+    std::snprintf(buf, sizeof buf,
+                  "velocity reset to the radar's [%.2f %.2f %.2f] m/s (world; the estimate's was %.2f m/s off)%s",
+                  v_W.x(), v_W.y(), v_W.z(), disagreement, map_restarted ? "; local map restarted" : "");
+  prepend_message(&diag->message, buf);
+  return true;
+}
+
+}  // namespace trail::estimator
