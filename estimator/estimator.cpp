@@ -117,6 +117,19 @@ std::vector<ScanResult> Estimator::finish() {
                   I.opt.velocity_reset_mps);
     I.notes.push_back(buf);
   }
+  if (I.counters.accel_held > 0 || I.counters.gyro_held > 0) {
+    char buf[640];
+    std::snprintf(buf, sizeof buf,
+                  "warning: IMU readings far from the motion solved just before them were held: accelerometer %lld "
+                  "(from t = %.2f s, up to %.0f m/s^2 off; accel_spike_mps2 %.0f), gyro %lld (from t = %.2f s, up to "
+                  "%.1f rad/s off; gyro_spike_rads %.1f): spikes or an IMU fault. They were held at the solved "
+                  "motion and bridged like an IMU gap (all of a window's readings of a sensor when over a "
+                  "quarter were off; see the windows' messages)",
+                  static_cast<long long>(I.counters.accel_held), I.held_note.first_accel_t, I.held_note.accel_max,
+                  I.opt.accel_spike_mps2, static_cast<long long>(I.counters.gyro_held), I.held_note.first_gyro_t,
+                  I.held_note.gyro_max, I.opt.gyro_spike_rads);
+    I.notes.push_back(buf);
+  }
   if (I.eiv_frames_capped > 0) {
     char buf[400];
     std::snprintf(buf, sizeof buf,

@@ -57,6 +57,11 @@ struct ScanDiagnostics {
   int association_rounds = 0;  ///< joint solves run (a round with unchanged matches is skipped)
   int iterations = 0;
   double final_cost = 0.0;
+  /// The largest distance of the window's accelerometer [m/s^2] and gyro [rad/s] readings from
+  /// what the motion solved up to the window's start reads there, and the readings held for
+  /// it (Options::accel_spike_mps2, gyro_spike_rads).
+  double accel_dev_max = 0.0, gyro_dev_max = 0.0;
+  int accel_held = 0, gyro_held = 0;
   // Stage times [ms], accounted as the paper's runtime table does: `reweight` is the scan
   // normals, the degeneracy diagnosis and alpha/gamma; `optimisation` includes the LiDAR
   // preprocessing (crop, voxel, deskew, residual selection), the scan-to-map association, the
@@ -116,6 +121,8 @@ struct RunCounters {
   std::int64_t scans_unfit = 0;
   /// Windows whose velocity was reset to the radar's (Options::velocity_reset_mps).
   std::int64_t velocity_resets = 0;
+  /// IMU readings held (Options::accel_spike_mps2, gyro_spike_rads).
+  std::int64_t accel_held = 0, gyro_held = 0;
 };
 
 class Estimator {

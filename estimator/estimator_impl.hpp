@@ -266,6 +266,7 @@ struct Estimator::Impl {
     double t_a, t_b;
     bool first;
     const std::vector<const sensors::ImuSample*>& imu;
+    const std::vector<std::uint8_t>& held;  ///< per imu sample (kAccelHeld | kGyroHeld), or empty
     const std::vector<detail::GapSample>& gaps;
     const std::vector<DopplerObs>& dop;
     bool radar_on;
@@ -373,6 +374,15 @@ struct Estimator::Impl {
   bool reset_velocity_to_radar(double t_a, ScanDiagnostics* diag);
   bool reduce_prior_to_rotation();
   double first_reset_t = 0.0, last_reset_t = 0.0;
+  /// screen_imu: per reading of the window (in the order of ImuWindow::samples), which of its
+  /// sensors were held (kAccelHeld | kGyroHeld); empty when none. For the run's note: when the
+  /// first readings were held and the largest distance that held any.
+  static constexpr std::uint8_t kAccelHeld = 1, kGyroHeld = 2;
+  std::vector<std::uint8_t> imu_held;
+  struct HeldNote {
+    double first_accel_t = 0.0, first_gyro_t = 0.0;
+    double accel_max = 0.0, gyro_max = 0.0;
+  } held_note;  // counts: counters.accel_held, gyro_held
   /// The end of the last window that fused every sensor it could use, with most radar
   /// detections in the gate: a reset within kCheckpointAge_s of it restarts from there.
   struct Checkpoint {
@@ -458,6 +468,11 @@ struct Estimator::Impl {
   };
   /// Step 7: <= association_rounds x lm_iterations_per_round; round 0 uses the association
   /// already in *L, later rounds re-associate the points that moved.
+  /// Before the window's spline is extended: holds the window's accelerometer (gyro) readings
+  /// that lie more than accel_spike_mps2 (gyro_spike_rads) from what the motion solved up to
+  /// t_a reads there -- all of them when over a quarter do -- at that value (in `imu`), and
+  /// flags them in imu_held: the solve then treats them as an IMU gap's.
+  void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
   JointSolve joint_solve(const WindowInputs& in, const std::vector<double>& dscale, WindowLidar* L,
                          ScanDiagnostics* diag);
   /// The window's result after its solve: the pose at t_b, the failure and gap notes, the

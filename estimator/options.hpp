@@ -25,6 +25,16 @@ struct Options {
   double imu_gap_s = 0.05;    ///< [s] IMU samples farther apart than this leave a gap...
   double imu_gap_accel_sigma = 2.0;  ///< [m/s^2] ...bridged by a motion prior p'' ~ 0 every 10 ms
   double imu_gap_gyro_sigma = 0.5;   ///< [rad/s] and omega ~ the last gyro sample before the gap
+  /// IMU spikes and faults (glitches, a shock, a scale fault): an accelerometer reading farther
+  /// than accel_spike_mps2 [m/s^2] from the specific force the motion solved up to its window's
+  /// start has there is held at that specific force: the IMU propagation uses it and the solve
+  /// bridges it like an IMU gap (the motion prior above). When over a quarter of a window's
+  /// readings are off, all of them are held (a scale fault leaves some within the threshold).
+  /// Likewise the gyro with gyro_spike_rads [rad/s] (held at the solved rate, weighted like a
+  /// gap's). The simulated gait's footfalls stay within 44 m/s^2 and 1.4 rad/s of it; the
+  /// real handheld recording within 9 m/s^2 and 1.2 rad/s. 0 = never.
+  double accel_spike_mps2 = 60.0;
+  double gyro_spike_rads = 10.0;
 
   // --- nominal weights (sigmas) -----------------------------------------------------
   // IMU densities come from the calibration; these are the model-error floors that a

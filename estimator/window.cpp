@@ -133,6 +133,77 @@ void Estimator::Impl::rebind_prior() {
   prior.rebind(data);
 }
 
+void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) {
+  // What the solved motion reads at t_a, in the IMU frame: specific force and rate (biases in).
+  const Matrix3d R_a = traj->rot.rotation(t_a);
+  const Vector3d f_ref = R_a.transpose() * (traj->pos.acceleration(t_a) - g_W) + ba;
+  const Vector3d w_ref = traj->rot.angular_velocity(t_a) + bg;
+  std::vector<std::uint8_t>& held = imu_held;
+  held.clear();
+  int n = 0, acc_off = 0, gyro_off = 0;
+  double acc_dev = 0.0, gyro_dev = 0.0;
+  for (const sensors::ImuSample& m : imu) {
+    if (!in_span(m.t, t_a, t_b)) continue;
+    const double da = (m.acc - f_ref).norm(), dg = (m.gyro - w_ref).norm();
+    acc_dev = std::max(acc_dev, da);
+    gyro_dev = std::max(gyro_dev, dg);
+    const bool a_off = opt.accel_spike_mps2 > 0.0 && da > opt.accel_spike_mps2;
+    const bool g_off = opt.gyro_spike_rads > 0.0 && dg > opt.gyro_spike_rads;
+    held.push_back(std::uint8_t((a_off ? kAccelHeld : 0) | (g_off ? kGyroHeld : 0)));
+    acc_off += a_off ? 1 : 0;
+    gyro_off += g_off ? 1 : 0;
+    ++n;
+  }
+  diag->accel_dev_max = acc_dev;
+  diag->gyro_dev_max = gyro_dev;
+  if (acc_off == 0 && gyro_off == 0) {
+    held.clear();
+    return;
+  }
+  // A spike holds its own readings. When over a quarter of a sensor's readings are off, the
+  // sensor itself is suspect (a fault that scales the readings leaves some of them, where the
+  // specific force is small, within the threshold, and they would carry the estimate away):
+  // all of its readings in the window are held.
+  const bool acc_all = 4 * acc_off > n, gyro_all = 4 * gyro_off > n;
+  int k = 0, acc_held = 0, gyro_held = 0;
+  for (sensors::ImuSample& m : imu) {
+    if (!in_span(m.t, t_a, t_b)) continue;
+    std::uint8_t& h = held[std::size_t(k++)];
+    if (acc_all) h |= kAccelHeld;
+    if (gyro_all) h |= kGyroHeld;
+    // The propagation and every later reader see the held values.
+    if (h & kAccelHeld) {
+      m.acc = f_ref;
+      ++acc_held;
+    }
+    if (h & kGyroHeld) {
+      m.gyro = w_ref;
+      ++gyro_held;
+    }
+  }
+  char buf[240];
+  std::string text;
+  if (acc_held > 0) {
+    diag->accel_held = acc_held;
+    if (counters.accel_held == 0) held_note.first_accel_t = t_a;
+    counters.accel_held += acc_held;
+    held_note.accel_max = std::max(held_note.accel_max, acc_dev);
+    std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off the solved motion)",
+                  acc_held, n, acc_dev);
+    text = buf;
+  }
+  if (gyro_held > 0) {
+    diag->gyro_held = gyro_held;
+    if (counters.gyro_held == 0) held_note.first_gyro_t = t_a;
+    counters.gyro_held += gyro_held;
+    held_note.gyro_max = std::max(held_note.gyro_max, gyro_dev);
+    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", gyro_held,
+                  n, gyro_dev);
+    text += (text.empty() ? "" : "; ") + std::string(buf);
+  }
+  prepend_message(&diag->message, text);
+}
+
 void Estimator::Impl::extend_spline(double t_a, double t_b) {
   // New control points from the IMU integrated from the previous window's end state
   // (DESIGN.md 5, time), control point i sitting at t_{i-1}. Control points that no residual
@@ -183,13 +254,24 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   const solver::BlockId id_bg = P.add_vector_block(&bg);
   const solver::BlockId id_ba = P.add_vector_block(&ba);
   BlockList rot, all;  // block lists, refilled per residual
-  for (const auto* m : w.imu) {
+  // Held readings (screen_imu) count as an IMU gap's: the gyro's held rate at the gap's
+  // sigma, the motion prior in place of the accelerometer.
+  const double w_gap_gyro = 1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma);
+  const bool any_held = w.held.size() == w.imu.size();
+  for (std::size_t i = 0; i < w.imu.size(); ++i) {
+    const sensors::ImuSample* m = w.imu[i];
+    const std::uint8_t h = any_held ? w.held[i] : 0;
     const int s = traj->rot.segment(m->t).s;
     spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
     P.add_residual(make_gyro_factor(*traj, m->t, m->gyro, &bg, &P.arena()), rot.data(), rot.size(),
-                   solver::ResidualWeight(weights.gyro));
+                   solver::ResidualWeight((h & kGyroHeld) ? w_gap_gyro : weights.gyro));
     spline_blocks(P, *traj, s, true, &all);
+    if (h & kAccelHeld) {
+      P.add_residual(make_accel_smoothness_factor(*traj, m->t, &P.arena()), all.data(), all.size(),
+                     solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+      continue;
+    }
     all.push_back(id_ba);
     P.add_residual(make_accel_factor(*traj, m->t, m->acc, g_W, &ba, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(weights.accel));
@@ -455,6 +537,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
     bg_prev = bg;
     ba_prev = ba;
   }
+  imu_held.clear();
+  if (!first) screen_imu(t_a, t_b, &diag);
   extend_spline(t_a, t_b);
   traj_window_t_a = t_a;
   traj->rot.update_cache(std::size_t(std::max(0, traj->rot.segment(t_a).s - 4)), traj->size());
@@ -483,7 +567,7 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // The radar re-acquired far from the estimate's velocity: the window starts again from it.
   const bool velocity_reset = !first && radar_on && reset_velocity_to_radar(t_a, &diag);
 
-  const WindowInputs inputs{t_a, t_b, first, imu_w, gap_samples, dop, radar_on};
+  const WindowInputs inputs{t_a, t_b, first, imu_w, imu_held, gap_samples, dop, radar_on};
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.

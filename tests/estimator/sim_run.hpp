@@ -110,9 +110,12 @@ inline void check_complete(const estimator::RunRecord& run) {
   }
   CHECK(run.counters.scans_failed == 0);
   // A completed run has not diverged: no divergence warning (Estimator::Impl::track_fit),
-  // and no velocity had to be reset to the radar's (Options::velocity_reset_mps).
+  // no velocity had to be reset to the radar's (Options::velocity_reset_mps), and no IMU
+  // reading was held as a spike (Options::accel_spike_mps2, gyro_spike_rads).
   for (const auto& n : run.notes) CHECK(n.rfind("warning: the estimate no longer fits", 0) != 0);
   CHECK(run.counters.velocity_resets == 0);
+  CHECK(run.counters.accel_held == 0);
+  CHECK(run.counters.gyro_held == 0);
 }
 
 }  // namespace trail::testing

@@ -29,6 +29,18 @@ TEST_CASE("estimator: invalid options are rejected at construction with the fiel
     CHECK_FALSE(bad.is_valid(&why));
     CHECK(why.find("normal_voxel_m") != std::string::npos);
   }
+  // The IMU spike screen takes 0 (off) or a positive distance.
+  estimator::Options spike;
+  spike.accel_spike_mps2 = -1.0;
+  CHECK_FALSE(spike.is_valid(&why));
+  CHECK(why.find("accel_spike_mps2") != std::string::npos);
+  spike = {};
+  spike.gyro_spike_rads = std::numeric_limits<double>::quiet_NaN();
+  CHECK_FALSE(spike.is_valid(&why));
+  CHECK(why.find("gyro_spike_rads") != std::string::npos);
+  spike = {};
+  spike.accel_spike_mps2 = spike.gyro_spike_rads = 0.0;
+  CHECK(spike.is_valid(&why));
 }
 
 TEST_CASE("estimator: a calibration it cannot use is rejected at construction with the field name",

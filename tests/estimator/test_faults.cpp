@@ -31,6 +31,16 @@ void scale_accel(estimator::InputChunk& in, double t0, double t1, double k) {
   for (auto& s : in.imu)
     if (s.t >= t0 && s.t < t1) s.acc *= k;
 }
+
+/// The IMU spike screen off (Options::accel_spike_mps2, gyro_spike_rads): it holds the x10
+/// faults below, so the tests of what comes after a fault it misses (the divergence watch,
+/// the velocity reset) run without it.
+estimator::Options unscreened() {
+  estimator::Options o;
+  o.accel_spike_mps2 = 0.0;
+  o.gyro_spike_rads = 0.0;
+  return o;
+}
 }  // namespace
 
 TEST_CASE("faults: an IMU sample going back in time is rejected and the run goes on",
@@ -187,13 +197,13 @@ TEST_CASE("faults: a diverging estimate is reported as no longer fitting the mea
   auto diverged_note = [](const estimator::RunRecord& run) {
     return notes_starting(run, "warning: the estimate no longer fits the measurements").size();
   };
-  const auto clean = run_modes(spec, {Mode::kFull});
+  const auto clean = run_modes(spec, {Mode::kFull}, unscreened());
   CHECK(clean.get(Mode::kFull).run.counters.scans_unfit == 0);
   CHECK(diverged_note(clean.get(Mode::kFull).run) == 0);
   spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
     scale_accel(in, 4.0, std::numeric_limits<double>::infinity(), 10.0);
   };
-  const auto bad = run_modes(spec, {Mode::kFull});
+  const auto bad = run_modes(spec, {Mode::kFull}, unscreened());
   const auto& run = bad.get(Mode::kFull).run;
   INFO("unfit windows " << run.counters.scans_unfit << " of " << run.results.size());
   CHECK(run.counters.scans_unfit >= 10);
@@ -222,7 +232,8 @@ Eigen::Vector3d position_error_before(const testing::SimResult& sim, const estim
 }  // namespace
 
 // An accelerometer that reads ten times the truth for one second (a shock, a saturated
-// sensor): the estimate's velocity runs tens of m/s off within the second, the radar's gate
+// sensor), with the spike screen off (it holds such readings: the test after this one): the
+// estimate's velocity runs tens of m/s off within the second, the radar's gate
 // locks out, and the robust Doppler loss gives the re-acquired radar no pull that far off.
 // Options::velocity_reset_mps resets the velocity to the radar's, from the last fully fused
 // window's position, and the run tracks again; with it off the estimate never returns.
@@ -234,8 +245,8 @@ TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the 
   auto reset_note = [](const estimator::RunRecord& run) {
     return notes_starting(run, "warning: the estimate's velocity was lost and reset to the radar's").size();
   };
-  const auto with = run_modes(spec, {Mode::kFull, Mode::kRio});
-  estimator::Options off;
+  const auto with = run_modes(spec, {Mode::kFull, Mode::kRio}, unscreened());
+  estimator::Options off = unscreened();
   off.velocity_reset_mps = 0.0;
   const auto without = run_modes(spec, {Mode::kFull}, off);
   // The drift the fault left: the change of the position error across it, to the end.
@@ -295,7 +306,7 @@ TEST_CASE("faults: after a start in motion the reset waits for the radar to pass
     moving_start(in);
     scale_accel(in, 10.0, 11.0, 10.0);
   };
-  const auto with = run_modes(spec, {Mode::kFull});
+  const auto with = run_modes(spec, {Mode::kFull}, unscreened());
   const auto& run = with.get(Mode::kFull).run;
   REQUIRE(!notes_starting(run, "radar Doppler sign not checked").empty());
   const Eigen::Vector3d e0 = position_error_before(with, run, 10.0);
@@ -313,7 +324,7 @@ TEST_CASE("faults: the divergence watch says when the estimate fits the measurem
   spec.scene = "building";
   spec.duration_s = 16.0;
   spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_accel(in, 5.0, 9.0, 10.0); };
-  const auto sim = run_modes(spec, {Mode::kFull});
+  const auto sim = run_modes(spec, {Mode::kFull}, unscreened());
   const auto& run = sim.get(Mode::kFull).run;
   const auto diverged = notes_starting(run, "warning: the estimate no longer fits the measurements");
   const auto again = notes_starting(run, "ok: the estimate fits the measurements again");
@@ -329,3 +340,122 @@ TEST_CASE("faults: the divergence watch says when the estimate fits the measurem
   CHECK(t_again < spec.duration_s - 2.0);
 }
 
+
+// IMU glitches: single readings far off (a corrupted sample, a bus error) used to end `lio`
+// kilometres away and cost `full` and `rio` a velocity reset. The spike screen
+// (Options::accel_spike_mps2, gyro_spike_rads) holds such a window's readings at the solved
+// motion and bridges it like an IMU gap: the drift stays at the clean run's level.
+TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a gap", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 12.0;
+  // The IMU runs at 200 Hz: one accelerometer reading at 5 s, five gyro readings from 7 s.
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu) {
+      if (s.t >= 5.0 && s.t < 5.004) s.acc = Eigen::Vector3d::Constant(3000.0);  // ~300 g per axis
+      if (s.t >= 7.0 && s.t < 7.024) s.gyro = Eigen::Vector3d::Constant(30.0);   // 25 ms: a 75 deg turn
+    }
+  };
+  const std::vector<Mode> modes{Mode::kLio, Mode::kFull, Mode::kRio};
+  const auto clean_spec = [&] {
+    SimSpec c = spec;
+    c.tamper = nullptr;
+    return c;
+  }();
+  const auto clean = run_modes(clean_spec, modes);
+  const auto screened = run_modes(spec, modes);
+  const auto without = run_modes(spec, {Mode::kLio}, unscreened());
+  auto drift = [&](const testing::SimResult& sim, Mode m) {
+    const auto& run = sim.get(m).run;
+    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 4.9)).norm();
+  };
+  const double lio_without = drift(without, Mode::kLio);
+  CHECK(lio_without > 1.0);
+  for (Mode m : modes) {
+    const auto& run = screened.get(m).run;
+    INFO(estimator::to_string(m) << ": drift " << drift(screened, m) << " m screened, " << drift(clean, m)
+                                 << " m clean; lio unscreened " << lio_without << " m");
+    // A spike holds its own readings only.
+    CHECK(run.counters.accel_held == 1);
+    CHECK(run.counters.gyro_held == 5);
+    CHECK(run.counters.velocity_resets == 0);
+    CHECK(notes_starting(run, "warning: IMU readings far from the motion solved just before them were held").size() ==
+          1);
+    int held_windows = 0;
+    for (const auto& r : run.results) {
+      if (r.diag.message.find("accelerometer held (1 of") != std::string::npos) {
+        ++held_windows;
+        CHECK(r.diag.accel_held == 1);
+        CHECK(r.diag.accel_dev_max > 1000.0);
+        CHECK(std::abs(r.t - 5.05) < 0.1);
+      }
+      if (r.diag.message.find("gyro held (") != std::string::npos) {
+        ++held_windows;
+        CHECK(r.diag.gyro_dev_max > 30.0);
+        CHECK(std::abs(r.t - 7.05) < 0.1);
+      }
+      CHECK_FALSE(r.diag.status == "failed");
+    }
+    CHECK(held_windows >= 2);
+    CHECK(drift(screened, m) < drift(clean, m) + (m == Mode::kRio ? 0.15 : 0.01));
+  }
+  // The clean run: nothing held (check_complete), readings well inside the thresholds.
+  for (Mode m : modes) {
+    testing::check_complete(clean.get(m).run);
+    for (const auto& r : clean.get(m).run.results) {
+      CHECK(r.diag.accel_dev_max < 0.8 * estimator::Options{}.accel_spike_mps2);
+      CHECK(r.diag.gyro_dev_max < 0.3 * estimator::Options{}.gyro_spike_rads);
+    }
+  }
+}
+
+// A lasting accelerometer fault (x10 for one second) in `lio`, which has no radar to reset
+// the velocity to: the screen holds every window of it and the LiDAR carries the motion.
+TEST_CASE("faults: a 1 s accelerometer fault in lio is held and the LiDAR carries the motion", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 12.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_accel(in, 5.0, 6.0, 10.0); };
+  const auto screened = run_modes(spec, {Mode::kLio});
+  const auto without = run_modes(spec, {Mode::kLio}, unscreened());
+  auto drift = [&](const testing::SimResult& sim) {
+    const auto& run = sim.get(Mode::kLio).run;
+    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 5.0)).norm();
+  };
+  const auto& run = screened.get(Mode::kLio).run;
+  INFO("drift " << drift(screened) << " m screened, " << drift(without) << " m without; held "
+                << run.counters.accel_held);
+  CHECK(drift(without) > 100.0);
+  CHECK(drift(screened) < 0.05);
+  CHECK(run.counters.accel_held >= 150);  // the second's 200 readings, less its first window's
+  CHECK(run.counters.gyro_held == 0);
+  for (const auto& r : run.results) CHECK_FALSE(r.diag.status == "failed");
+}
+
+// A flaky bus: one corrupted accelerometer reading in every 0.1 s chunk for 5 s. Each is held
+// alone (a quarter of a window's readings would hold them all), so the IMU stays in use.
+TEST_CASE("faults: a glitch in every chunk is held reading by reading", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 12.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu)
+      if (s.t >= 5.0 && s.t < 10.0) {
+        s.acc = Eigen::Vector3d(-400.0, 250.0, 1000.0);
+        break;  // the chunk's first reading in the span
+      }
+  };
+  const auto screened = run_modes(spec, {Mode::kLio});
+  const auto without = run_modes(spec, {Mode::kLio}, unscreened());
+  auto drift_of = [&](const testing::SimResult& sim) {
+    const auto& r = sim.get(Mode::kLio).run;
+    return (position_error_before(sim, r, spec.duration_s + 1.0) - position_error_before(sim, r, 4.9)).norm();
+  };
+  const auto& run = screened.get(Mode::kLio).run;
+  const double drift = drift_of(screened);
+  INFO("drift " << drift << " m (" << drift_of(without) << " m unscreened), held " << run.counters.accel_held);
+  CHECK(drift_of(without) > 1.0);
+  CHECK(run.counters.accel_held >= 40);
+  CHECK(run.counters.accel_held <= 60);  // one per chunk, not whole windows
+  CHECK(drift < 0.02);
+}
