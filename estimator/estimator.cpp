@@ -324,6 +324,14 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   diag.t = t_b;
   ScanResult res;
   res.t = t_b;
+  const bool covered = !imu.empty() && imu.front().t <= t0 - opt.still_duration_s + 0.02;
+  // Spikes in the start-up span (the still period and the first window) are held at its
+  // median before they can read as motion or tilt the gravity (the later windows' screen,
+  // screen_imu, needs a solved motion).
+  const SpikeCount spikes =
+      covered ? hold_spikes_about_median(&imu, t0 - opt.still_duration_s, t_b, opt.accel_spike_mps2,
+                                         opt.gyro_spike_rads)
+              : SpikeCount{};
   const StillStats still = standstill_stats(imu, t0 - opt.still_duration_s, t0);
   if (!still.covered) {
     diag.status = "startup";
@@ -336,6 +344,18 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
       ++counters.radar_frames_unused;
     }
     return res;
+  }
+  if (spikes.accel > 0 || spikes.gyro > 0) {
+    counters.accel_held += spikes.accel;
+    counters.gyro_held += spikes.gyro;
+    if (spikes.accel > 0) held_note.first_accel_t = t0 - opt.still_duration_s;
+    if (spikes.gyro > 0) held_note.first_gyro_t = t0 - opt.still_duration_s;
+    held_note.accel_max = std::max(held_note.accel_max, spikes.accel_dev);
+    held_note.gyro_max = std::max(held_note.gyro_max, spikes.gyro_dev);
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "start-up: %d accelerometer and %d gyro reading(s) held at the span's median", spikes.accel,
+                  spikes.gyro);
+    diag.message = buf;
   }
   const bool is_still = still.max_gyro <= opt.still_max_gyro_rads &&
                         still.acc_norm_std <= opt.still_max_acc_std_mps2;
@@ -354,7 +374,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
     notes.push_back("start-up: platform not still (max |gyro| " + std::to_string(still.max_gyro) +
                     " rad/s, std |acc| " + std::to_string(still.acc_norm_std) +
                     " m/s^2); initialised from radar ego-velocity, roll/pitch from mean acc");
-    diag.message = "start-up while moving: radar ego-velocity initialisation";
+    prepend_message(&diag.message, "start-up while moving: radar ego-velocity initialisation");
   }
   // Every control point covering [t0, t_b] is (R0, p) with p from constant velocity (zero when
   // still). Control point i "sits" at t_{i-1}.

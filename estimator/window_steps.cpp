@@ -104,6 +104,41 @@ double still_gyro_bias_sigma(const StillStats& still, double lo, double hi) {
   return std::clamp(std::isfinite(se) ? se : hi, lo, std::max(lo, hi));
 }
 
+SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
+                                    double gyro_max) {
+  SpikeCount out;
+  std::vector<sensors::ImuSample*> in;
+  for (auto& m : *imu)
+    if (m.t >= t_from && m.t < t_to) in.push_back(&m);
+  if (in.size() < 3) return out;
+  std::vector<double> c(in.size());
+  auto median = [&](auto get) {
+    Vector3d med;
+    for (int a = 0; a < 3; ++a) {
+      for (std::size_t i = 0; i < in.size(); ++i) c[i] = get(*in[i])(a);
+      std::nth_element(c.begin(), c.begin() + std::ptrdiff_t(c.size() / 2), c.end());
+      med(a) = c[c.size() / 2];
+    }
+    return med;
+  };
+  const Vector3d acc_med = median([](const sensors::ImuSample& m) { return m.acc; });
+  const Vector3d gyro_med = median([](const sensors::ImuSample& m) { return m.gyro; });
+  for (sensors::ImuSample* m : in) {
+    const double da = (m->acc - acc_med).norm(), dg = (m->gyro - gyro_med).norm();
+    if (acc_max > 0.0 && da > acc_max) {
+      m->acc = acc_med;
+      ++out.accel;
+      out.accel_dev = std::max(out.accel_dev, da);
+    }
+    if (gyro_max > 0.0 && dg > gyro_max) {
+      m->gyro = gyro_med;
+      ++out.gyro;
+      out.gyro_dev = std::max(out.gyro_dev, dg);
+    }
+  }
+  return out;
+}
+
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
                             double t_to) {
   StillStats s;

@@ -61,6 +61,17 @@ struct StillStats {
 };
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
 
+/// Spikes about the median: the readings in [t_from, t_to) whose accelerometer (gyro) lies
+/// farther than acc_max [m/s^2] (gyro_max [rad/s]) from the component-wise median of that span
+/// are set to the median, before the start-up's statistics (a glitch in the still period would
+/// read as motion and tilt the gravity). Thresholds <= 0: that sensor is not screened.
+struct SpikeCount {
+  int accel = 0, gyro = 0;
+  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distances held
+};
+SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
+                                    double gyro_max);
+
 /// Prior sigma [rad/s] of b_g measured as the still period's mean gyro: the standard error of
 /// that mean (per-axis spread gyro_rms / sqrt(3), over sqrt(samples)), clamped to [lo, hi].
 double still_gyro_bias_sigma(const StillStats& still, double lo, double hi);

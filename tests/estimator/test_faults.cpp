@@ -459,3 +459,26 @@ TEST_CASE("faults: a glitch in every chunk is held reading by reading", "[odomet
   CHECK(run.counters.accel_held <= 60);  // one per chunk, not whole windows
   CHECK(drift < 0.02);
 }
+
+// A glitch in the still period, before any motion is solved: held at the start-up span's
+// median, so the start is still detected (the gravity and the gyro bias from it); unscreened,
+// the one reading reads as motion (a start "not still", roll and pitch from a mean it skews).
+TEST_CASE("faults: a glitch in the still period does not spoil the start-up", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 8.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    for (auto& s : in.imu)
+      if (s.t >= 0.5 && s.t < 0.504) s.acc = Eigen::Vector3d::Constant(3000.0);
+  };
+  const auto screened = run_modes(spec, {Mode::kLio});
+  const auto without = run_modes(spec, {Mode::kLio}, unscreened());
+  const auto& run = screened.get(Mode::kLio);
+  INFO("ATE " << run.metrics.ate_rmse_m << " m screened, " << without.get(Mode::kLio).metrics.ate_rmse_m
+              << " m without");
+  CHECK(notes_starting(run.run, "start-up: platform not still").empty());
+  CHECK_FALSE(notes_starting(without.get(Mode::kLio).run, "start-up: platform not still").empty());
+  CHECK(run.run.counters.accel_held == 1);
+  CHECK(run.metrics.ate_rmse_m < 0.02);
+  CHECK(without.get(Mode::kLio).metrics.ate_rmse_m > 4.0 * run.metrics.ate_rmse_m);
+}

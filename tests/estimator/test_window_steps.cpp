@@ -268,6 +268,46 @@ TEST_CASE("window steps: a still start's gyro bias prior is the standard error o
   CHECK(estimator::still_gyro_bias_sigma(estimator::StillStats{}, 1e-6, 0.01) == 0.01);
 }
 
+TEST_CASE("window steps: start-up spikes are held at the span's median, the rest untouched",
+          "[estimator][startup]") {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n(0.0, 0.05);
+  std::deque<trail::sensors::ImuSample> imu;
+  for (int i = 0; i < 300; ++i) {
+    trail::sensors::ImuSample s;
+    s.t = 0.005 * i;
+    s.gyro = Eigen::Vector3d(n(rng), n(rng), n(rng)) * 0.1;
+    s.acc = Eigen::Vector3d(0.1, -0.2, 9.81) + Eigen::Vector3d(n(rng), n(rng), n(rng));
+    imu.push_back(s);
+  }
+  const auto before = imu;
+  imu[100].acc = Eigen::Vector3d::Constant(3000.0);  // ~300 g
+  imu[101].acc.x() += 59.0;                          // inside 60 m/s^2
+  imu[200].gyro = Eigen::Vector3d(0.0, 0.0, 40.0);
+  imu[290].acc = Eigen::Vector3d::Constant(500.0);  // outside the span
+  const auto spikes = estimator::hold_spikes_about_median(&imu, 0.0, 1.4, 60.0, 10.0);
+  CHECK(spikes.accel == 1);
+  CHECK(spikes.gyro == 1);
+  CHECK(spikes.accel_dev > 5000.0);
+  CHECK(spikes.gyro_dev == Approx(40.0).margin(0.1));
+  // Held at the median: within the noise of the true specific force and rate.
+  CHECK((imu[100].acc - Eigen::Vector3d(0.1, -0.2, 9.81)).norm() < 0.05);
+  CHECK(imu[200].gyro.norm() < 0.01);
+  CHECK(imu[101].acc.x() == before[101].acc.x() + 59.0);
+  CHECK(imu[290].acc.x() == 500.0);
+  for (std::size_t i = 0; i < imu.size(); ++i)
+    if (i != 100 && i != 101 && i != 200 && i != 290) {
+      CHECK(imu[i].acc == before[i].acc);
+      CHECK(imu[i].gyro == before[i].gyro);
+    }
+  // Thresholds 0: nothing screened.
+  auto again = before;
+  again[10].acc.setConstant(3000.0);
+  const auto off = estimator::hold_spikes_about_median(&again, 0.0, 1.4, 0.0, 0.0);
+  CHECK(off.accel == 0);
+  CHECK(again[10].acc.x() == 3000.0);
+}
+
 TEST_CASE("window steps: the input checks' median is the upper middle element", "[estimator]") {
   CHECK(estimator::upper_median({3.0, -1.0, 2.0}) == 2.0);
   CHECK(estimator::upper_median({4.0, 1.0, 3.0, 2.0}) == 3.0);  // even: the upper of the two
