@@ -1,10 +1,14 @@
-// Recovery from a lost velocity (Options::velocity_reset_mps): after the radar's gate has
-// locked out and RANSAC re-acquired it far from the estimate, the window starts again from
-// the radar (reset_velocity_to_radar), keeping the prior's rotation and gyro bias
-// (reduce_prior_to_rotation). Called from run_window after the radar filter.
+// IMU faults. The spike screen (Options::accel_spike_mps2, gyro_spike_rads): readings far
+// from the solved motion are held at it before the window's spline is extended (screen_imu;
+// called from run_window first). Recovery from a lost velocity (Options::velocity_reset_mps):
+// after the radar's gate has locked out and RANSAC re-acquired it far from the estimate, the
+// window starts again from the radar (reset_velocity_to_radar), keeping the prior's rotation
+// and gyro bias (reduce_prior_to_rotation). Called from run_window after the radar filter.
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "estimator/estimator_impl.hpp"
@@ -13,6 +17,81 @@
 namespace trail::estimator {
 
 using namespace detail;
+
+namespace {
+bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
+}  // namespace
+
+void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) {
+  // What the solved motion reads at t_a, in the IMU frame: specific force and rate (biases in).
+  const Matrix3d R_a = traj->rot.rotation(t_a);
+  const Vector3d f_ref = R_a.transpose() * (traj->pos.acceleration(t_a) - g_W) + ba;
+  const Vector3d w_ref = traj->rot.angular_velocity(t_a) + bg;
+  std::vector<std::uint8_t>& held = imu_held;
+  held.clear();
+  int n = 0, acc_off = 0, gyro_off = 0;
+  double acc_dev = 0.0, gyro_dev = 0.0;
+  for (const sensors::ImuSample& m : imu) {
+    if (!in_span(m.t, t_a, t_b)) continue;
+    const double da = (m.acc - f_ref).norm(), dg = (m.gyro - w_ref).norm();
+    acc_dev = std::max(acc_dev, da);
+    gyro_dev = std::max(gyro_dev, dg);
+    const bool a_off = opt.accel_spike_mps2 > 0.0 && da > opt.accel_spike_mps2;
+    const bool g_off = opt.gyro_spike_rads > 0.0 && dg > opt.gyro_spike_rads;
+    held.push_back(std::uint8_t((a_off ? kAccelHeld : 0) | (g_off ? kGyroHeld : 0)));
+    acc_off += a_off ? 1 : 0;
+    gyro_off += g_off ? 1 : 0;
+    ++n;
+  }
+  diag->accel_dev_max = acc_dev;
+  diag->gyro_dev_max = gyro_dev;
+  if (acc_off == 0 && gyro_off == 0) {
+    held.clear();
+    return;
+  }
+  // A spike holds its own readings. When over a quarter of a sensor's readings are off, the
+  // sensor itself is suspect (a fault that scales the readings leaves some of them, where the
+  // specific force is small, within the threshold, and they would carry the estimate away):
+  // all of its readings in the window are held.
+  const bool acc_all = 4 * acc_off > n, gyro_all = 4 * gyro_off > n;
+  int k = 0, acc_held = 0, gyro_held = 0;
+  for (sensors::ImuSample& m : imu) {
+    if (!in_span(m.t, t_a, t_b)) continue;
+    std::uint8_t& h = held[std::size_t(k++)];
+    if (acc_all) h |= kAccelHeld;
+    if (gyro_all) h |= kGyroHeld;
+    // The propagation and every later reader see the held values.
+    if (h & kAccelHeld) {
+      m.acc = f_ref;
+      ++acc_held;
+    }
+    if (h & kGyroHeld) {
+      m.gyro = w_ref;
+      ++gyro_held;
+    }
+  }
+  char buf[240];
+  std::string text;
+  if (acc_held > 0) {
+    diag->accel_held = acc_held;
+    if (counters.accel_held == 0) held_note.first_accel_t = t_a;
+    counters.accel_held += acc_held;
+    held_note.accel_max = std::max(held_note.accel_max, acc_dev);
+    std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off the solved motion)",
+                  acc_held, n, acc_dev);
+    text = buf;
+  }
+  if (gyro_held > 0) {
+    diag->gyro_held = gyro_held;
+    if (counters.gyro_held == 0) held_note.first_gyro_t = t_a;
+    counters.gyro_held += gyro_held;
+    held_note.gyro_max = std::max(held_note.gyro_max, gyro_dev);
+    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", gyro_held,
+                  n, gyro_dev);
+    text += (text.empty() ? "" : "; ") + std::string(buf);
+  }
+  prepend_message(&diag->message, text);
+}
 
 // The position control points and b_a, which a fault corrupts, marginalised out of the
 // prior; false (and the prior dropped) when nothing is left or the marginalisation fails.
