@@ -50,10 +50,18 @@ void collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, d
     for (double t = g0 + kStep; t < g1 - 1e-6; t += kStep)
       if (in_span(t, t_a, t_b)) w.gaps.push_back({t, gyro});
   };
+  // The rate across a gap: the mean over the kGapMeanSpan_s before it (see propagate_imu).
+  auto rate_before = [&](const sensors::ImuSample* m) {
+    // The deque is in time order: m's index is the last sample at or before its time.
+    const auto it = std::upper_bound(imu.begin(), imu.end(), m->t,
+                                     [](double t, const sensors::ImuSample& s) { return t < s.t; });
+    const std::size_t j = std::size_t(it - imu.begin());
+    return j > 0 ? imu_mean_before(imu, j - 1, kGapMeanSpan_s).gyro : m->gyro;
+  };
   for (std::size_t i = 1; i < seq.size(); ++i)
-    if (seq[i]->t - seq[i - 1]->t > imu_gap_s) add_gap(seq[i - 1]->t, seq[i]->t, seq[i - 1]->gyro);
+    if (seq[i]->t - seq[i - 1]->t > imu_gap_s) add_gap(seq[i - 1]->t, seq[i]->t, rate_before(seq[i - 1]));
   const double t_next = after ? after->t : t_b;
-  if (!seq.empty() && t_next - seq.back()->t > imu_gap_s) add_gap(seq.back()->t, t_next, seq.back()->gyro);
+  if (!seq.empty() && t_next - seq.back()->t > imu_gap_s) add_gap(seq.back()->t, t_next, rate_before(seq.back()));
 }
 
 /// DESIGN.md 5 "Degraded input": the mode the window ran in and, when degraded, its status
@@ -156,7 +164,7 @@ void Estimator::Impl::extend_spline(double t_a, double t_b) {
   times.reserve(n_needed > first_free ? n_needed - first_free : 0);
   for (std::size_t i = first_free; i < n_needed; ++i)
     times.push_back(std::max(t_a, traj->t0() + (double(i) - 1.0) * traj->dt()));
-  const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times);
+  const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times, opt.imu_gap_s);
   new_cp_lo = first_free;
   new_cp_R.clear();
   new_cp_p.clear();

@@ -188,10 +188,25 @@ Vector3d initial_velocity_from_radar(const std::deque<sensors::RadarFrame>& rada
   return Vector3d::Zero();
 }
 
+ImuMean imu_mean_before(const std::deque<sensors::ImuSample>& imu, std::size_t k, double span_s) {
+  ImuMean m;
+  if (k >= imu.size()) return m;
+  int n = 0;
+  for (std::size_t j = k + 1; j-- > 0;) {
+    if (imu[j].t < imu[k].t - span_s) break;
+    m.gyro += imu[j].gyro;
+    m.acc += imu[j].acc;
+    ++n;
+  }
+  m.gyro /= double(n);
+  m.acc /= double(n);
+  return m;
+}
+
 std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a,
                                     const NavState& start, const Vector3d& b_g,
                                     const Vector3d& b_a, const Vector3d& g_W,
-                                    const std::vector<double>& query_times) {
+                                    const std::vector<double>& query_times, double gap_s) {
   std::vector<NavState> out;
   out.reserve(query_times.size());
   NavState x = start;
@@ -199,14 +214,26 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
   // Index of the sample in effect at t: the last one with m.t <= t (or the first).
   std::size_t k = 0;
   while (k + 1 < imu.size() && imu[k + 1].t <= t) ++k;
+  // The reading held from sample k on: its own, or across a gap the mean before it.
+  std::size_t held_k = imu.size();
+  ImuMean held;
+  auto reading = [&](std::size_t kk) -> const ImuMean& {
+    if (kk != held_k) {
+      held_k = kk;
+      const bool gap = kk + 1 < imu.size() && imu[kk + 1].t - imu[kk].t > gap_s;
+      held = gap ? imu_mean_before(imu, kk, kGapMeanSpan_s) : ImuMean{imu[kk].gyro, imu[kk].acc};
+    }
+    return held;
+  };
   auto step = [&](double t_to) {
     while (t < t_to) {
       const double t_next =
           (k + 1 < imu.size() && imu[k + 1].t > t) ? std::min(t_to, imu[k + 1].t) : t_to;
       const double dt = t_next - t;
       if (!imu.empty()) {
-        const Vector3d w = imu[k].gyro - b_g;
-        const Vector3d a_W = x.R * (imu[k].acc - b_a) + g_W;
+        const ImuMean& r = reading(k);
+        const Vector3d w = r.gyro - b_g;
+        const Vector3d a_W = x.R * (r.acc - b_a) + g_W;
         x.p += x.v * dt + 0.5 * a_W * dt * dt;
         x.v += a_W * dt;
         x.R = x.R * so3::Exp(w * dt);

@@ -1,6 +1,7 @@
 #pragma once
 // Free functions for the steps of a window (internal to trail_estimator).
 #include <deque>
+#include <limits>
 #include <functional>
 #include <memory>
 #include <random>
@@ -86,7 +87,10 @@ Eigen::Vector3d initial_velocity_from_radar(const std::deque<sensors::RadarFrame
                                             const spline::Extrinsic& T_I_R, std::mt19937_64& rng);
 
 /// Strapdown integration of the IMU from (R, p, v) at t_a to each query time (sorted, >= t_a).
-/// Between samples the measurement is held; past the last sample the last one is held.
+/// Between samples the measurement is held; past the last sample the last one is held. Across
+/// a gap (the next sample more than gap_s later) the mean of the readings over the
+/// kGapMeanSpan_s before it is held instead: one reading of a walking gait's swing, held for
+/// seconds, turns and tilts the propagation far off.
 struct NavState {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
@@ -95,7 +99,17 @@ struct NavState {
 std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a,
                                     const NavState& start, const Eigen::Vector3d& b_g,
                                     const Eigen::Vector3d& b_a, const Eigen::Vector3d& g_W,
-                                    const std::vector<double>& query_times);
+                                    const std::vector<double>& query_times,
+                                    double gap_s = std::numeric_limits<double>::infinity());
+
+/// [s] the span before an IMU gap whose mean reading bridges it (propagate_imu, and the gap's
+/// motion prior on the rate).
+constexpr double kGapMeanSpan_s = 0.5;
+/// The mean gyro and accelerometer readings of imu[k] and those up to span_s before it.
+struct ImuMean {
+  Eigen::Vector3d gyro = Eigen::Vector3d::Zero(), acc = Eigen::Vector3d::Zero();
+};
+ImuMean imu_mean_before(const std::deque<sensors::ImuSample>& imu, std::size_t k, double span_s);
 
 /// Errors-in-variables directions of a radar line of sight l_R (unit, radar frame) whose
 /// elevation and azimuth carry Gaussian noise sigma_el, sigma_az [rad]: Sigma_l = sum u u^T

@@ -308,6 +308,42 @@ TEST_CASE("window steps: start-up spikes are held at the span's median, the rest
   CHECK(again[10].acc.x() == 3000.0);
 }
 
+TEST_CASE("window steps: the propagation bridges an IMU gap with the mean reading before it",
+          "[estimator]") {
+  // A gait-like roll rate, 2 Hz and zero mean, at 200 Hz; no samples in [1, 3) s.
+  std::deque<trail::sensors::ImuSample> imu;
+  const double kPi = 3.14159265358979;
+  for (int i = 0; i <= 800; ++i) {
+    trail::sensors::ImuSample s;
+    s.t = 0.005 * i;
+    if (s.t >= 1.0 && s.t < 3.0) continue;
+    s.gyro = Eigen::Vector3d(0.8 * std::sin(2.0 * kPi * 2.0 * s.t + 0.3), 0.0, 0.1);
+    s.acc = Eigen::Vector3d(0.0, 0.0, 9.81);
+    imu.push_back(s);
+  }
+  // The mean over the half second before the gap: one gait period, so the roll rate averages out.
+  std::size_t k_last = 0;
+  while (imu[k_last + 1].t < 1.0) ++k_last;
+  const auto mean = estimator::imu_mean_before(imu, k_last, estimator::kGapMeanSpan_s);
+  CHECK(std::abs(mean.gyro.x()) < 0.02);
+  CHECK(mean.gyro.z() == Approx(0.1));
+  CHECK(std::abs(imu[k_last].gyro.x()) > 0.1);  // the last reading itself is mid-swing
+  const Eigen::Vector3d g(0, 0, -9.81);
+  estimator::NavState x0;
+  const auto bridged = estimator::propagate_imu(imu, 0.0, x0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), g,
+                                                {0.99, 3.0}, 0.05);
+  const auto held = estimator::propagate_imu(imu, 0.0, x0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), g,
+                                             {0.99, 3.0});
+  auto roll = [](const Eigen::Matrix3d& R) { return std::atan2(R(2, 1), R(2, 2)); };
+  // Across the 2 s gap: the mean turns it by 2 s x mean rate, the held last reading by far more.
+  const double d_bridged = roll(bridged[1].R) - roll(bridged[0].R);
+  const double d_held = roll(held[1].R) - roll(held[0].R);
+  INFO("roll across the gap: " << d_bridged << " rad bridged, " << d_held << " rad held");
+  CHECK(std::abs(d_bridged) < 0.05);
+  CHECK(std::abs(d_held) > 0.2);
+  CHECK(bridged[0].R.isApprox(held[0].R));  // before the gap both read every sample
+}
+
 TEST_CASE("window steps: the input checks' median is the upper middle element", "[estimator]") {
   CHECK(estimator::upper_median({3.0, -1.0, 2.0}) == 2.0);
   CHECK(estimator::upper_median({4.0, 1.0, 3.0, 2.0}) == 3.0);  // even: the upper of the two
