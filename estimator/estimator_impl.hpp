@@ -49,8 +49,8 @@ struct BlockTag {
   int index = 0;
 };
 
-/// IMU gap pseudo-sample of a window: the motion prior p'' ~ 0 and omega ~ the last gyro
-/// sample before the gap.
+/// IMU gap pseudo-sample of a window: the motion prior p'' ~ 0 and omega ~ the mean gyro
+/// reading of the kGapMeanSpan_s before the gap (window_steps.hpp).
 struct GapSample {
   double t;
   Eigen::Vector3d gyro;

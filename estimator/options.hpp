@@ -24,7 +24,7 @@ struct Options {
   double gap_warn_s = 0.25;   ///< [s] windows longer than this are reported as bridging a gap
   double imu_gap_s = 0.05;    ///< [s] IMU samples farther apart than this leave a gap...
   double imu_gap_accel_sigma = 2.0;  ///< [m/s^2] ...bridged by a motion prior p'' ~ 0 every 10 ms
-  double imu_gap_gyro_sigma = 0.5;   ///< [rad/s] and omega ~ the last gyro sample before the gap
+  double imu_gap_gyro_sigma = 0.5;   ///< [rad/s] and omega ~ the mean gyro of the 0.5 s before it
   /// IMU spikes and faults (glitches, a shock, a scale fault): an accelerometer reading farther
   /// than accel_spike_mps2 [m/s^2] from the specific force the motion solved up to its window's
   /// start has there is held at that specific force: the IMU propagation uses it and the solve
