@@ -118,17 +118,32 @@ std::vector<ScanResult> Estimator::finish() {
     I.notes.push_back(buf);
   }
   if (I.counters.accel_held > 0 || I.counters.gyro_held > 0) {
-    char buf[640];
-    std::snprintf(buf, sizeof buf,
-                  "warning: IMU readings far from the motion solved just before them were held: accelerometer %lld "
-                  "(from t = %.2f s, up to %.0f m/s^2 off; accel_spike_mps2 %.0f), gyro %lld (from t = %.2f s, up to "
-                  "%.1f rad/s off; gyro_spike_rads %.1f): spikes or an IMU fault. They were held at the solved "
-                  "motion and bridged like an IMU gap (all of a window's readings of a sensor when over a "
-                  "quarter were off; see the windows' messages)",
-                  static_cast<long long>(I.counters.accel_held), I.held_note.first_accel_t, I.held_note.accel_max,
-                  I.opt.accel_spike_mps2, static_cast<long long>(I.counters.gyro_held), I.held_note.first_gyro_t,
-                  I.held_note.gyro_max, I.opt.gyro_spike_rads);
-    I.notes.push_back(buf);
+    const long long windows = static_cast<long long>(I.held_note.windows);
+    const long long processed = static_cast<long long>(std::max<std::int64_t>(1, I.counters.scans_processed));
+    std::string parts;
+    char buf[320];
+    if (I.counters.accel_held > 0) {
+      std::snprintf(buf, sizeof buf, "accelerometer %lld (from t = %.2f s, up to %.0f m/s^2 off; accel_spike_mps2 %.0f)",
+                    static_cast<long long>(I.counters.accel_held), I.held_note.first_accel_t, I.held_note.accel_max,
+                    I.opt.accel_spike_mps2);
+      parts = buf;
+    }
+    if (I.counters.gyro_held > 0) {
+      std::snprintf(buf, sizeof buf, "gyro %lld (from t = %.2f s, up to %.1f rad/s off; gyro_spike_rads %.1f)",
+                    static_cast<long long>(I.counters.gyro_held), I.held_note.first_gyro_t, I.held_note.gyro_max,
+                    I.opt.gyro_spike_rads);
+      parts += (parts.empty() ? "" : ", ") + std::string(buf);
+    }
+    std::snprintf(buf, sizeof buf, " in %lld of %lld windows", windows, processed);
+    std::string text = "warning: IMU readings far from the motion solved just before them were held: " + parts + buf +
+                       ": spikes or an IMU fault. They were held at the solved motion and bridged like an IMU gap "
+                       "(all of a window's readings of a sensor when over a quarter were off; see the windows' "
+                       "messages)";
+    // Held in over 1 window in 20: more likely the platform's own motion than glitches.
+    if (20 * windows > processed)
+      text += ". Held in over 1 window in 20: if that is the platform's own motion (hard impacts, fast turns), "
+              "raise the thresholds above the largest distances named here";
+    I.notes.push_back(text);
   }
   if (I.eiv_frames_capped > 0) {
     char buf[400];
@@ -352,6 +367,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
     if (spikes.gyro > 0) held_note.first_gyro_t = t0 - opt.still_duration_s;
     held_note.accel_max = std::max(held_note.accel_max, spikes.accel_dev);
     held_note.gyro_max = std::max(held_note.gyro_max, spikes.gyro_dev);
+    ++held_note.windows;
     char buf[200];
     std::snprintf(buf, sizeof buf, "start-up: %d accelerometer and %d gyro reading(s) held at the span's median", spikes.accel,
                   spikes.gyro);

@@ -382,6 +382,7 @@ struct Estimator::Impl {
   struct HeldNote {
     double first_accel_t = 0.0, first_gyro_t = 0.0;
     double accel_max = 0.0, gyro_max = 0.0;
+    std::int64_t windows = 0;  ///< windows (start-up included) that held any reading
   } held_note;  // counts: counters.accel_held, gyro_held
   /// The end of the last window that fused every sensor it could use, with most radar
   /// detections in the gate: a reset within kCheckpointAge_s of it restarts from there.

@@ -70,6 +70,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
       ++gyro_held;
     }
   }
+  ++held_note.windows;
   char buf[240];
   std::string text;
   if (acc_held > 0) {

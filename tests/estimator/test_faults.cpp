@@ -482,3 +482,24 @@ TEST_CASE("faults: a glitch in the still period does not spoil the start-up", "[
   CHECK(run.metrics.ate_rmse_m < 0.02);
   CHECK(without.get(Mode::kLio).metrics.ate_rmse_m > 4.0 * run.metrics.ate_rmse_m);
 }
+
+// Thresholds below the platform's own motion (20 m/s^2 against the gait's footfalls of up to
+// 44): readings are held in many windows, which costs little, and the note says to raise them.
+TEST_CASE("faults: a spike threshold below the platform's motion is named in the notes", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 8.0;
+  estimator::Options low;
+  low.accel_spike_mps2 = 20.0;
+  const auto clean = run_modes(spec, {Mode::kFull});
+  const auto held = run_modes(spec, {Mode::kFull}, low);
+  const auto& run = held.get(Mode::kFull);
+  INFO("ATE " << run.metrics.ate_rmse_m << " m held, " << clean.get(Mode::kFull).metrics.ate_rmse_m << " m default");
+  CHECK(clean.get(Mode::kFull).run.counters.accel_held == 0);
+  CHECK(run.run.counters.accel_held > 100);
+  const auto notes = notes_starting(run.run, "warning: IMU readings far from the motion solved just before them");
+  REQUIRE(notes.size() == 1);
+  CHECK(notes.front().find("Held in over 1 window in 20") != std::string::npos);
+  CHECK(run.metrics.ate_rmse_m < 3.0 * clean.get(Mode::kFull).metrics.ate_rmse_m);
+  for (const auto& r : run.run.results) CHECK_FALSE(r.diag.status == "failed");
+}
