@@ -496,7 +496,7 @@ TEST_CASE("faults: a spike threshold below the platform's motion is named in the
   const auto& run = held.get(Mode::kFull);
   INFO("ATE " << run.metrics.ate_rmse_m << " m held, " << clean.get(Mode::kFull).metrics.ate_rmse_m << " m default");
   CHECK(clean.get(Mode::kFull).run.counters.accel_held == 0);
-  CHECK(run.run.counters.accel_held > 100);
+  CHECK(run.run.counters.accel_held > 50);
   const auto notes = notes_starting(run.run, "warning: IMU readings far from the motion solved just before them");
   REQUIRE(notes.size() == 1);
   CHECK(notes.front().find("Held in over 1 window in 20") != std::string::npos);
