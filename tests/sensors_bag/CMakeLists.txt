@@ -4,5 +4,5 @@ if(NOT TARGET trail_sensors_bag)
   return()
 endif()
 trail_add_test(test_sensors_bag
-  SOURCES test_messages.cpp test_bag_reader.cpp test_mcap.cpp test_real_bag.cpp
+  SOURCES test_messages.cpp test_bag_reader.cpp test_bag_input.cpp test_mcap.cpp test_real_bag.cpp
   LIBS trail_sensors_bag zstd)  # zstd: the tests compress a bag file whole, as rosbag2 can
