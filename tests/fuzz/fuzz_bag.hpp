@@ -8,22 +8,20 @@
 namespace trail::fuzz {
 
 inline int read_bag_file(const char* file_name, const std::uint8_t* data, std::size_t size) {
-  using namespace trail::sensors;
-  using namespace trail::sensors::bag;
   const std::string path = write_temp(file_name, data, size);
-  BagConfig config;
+  sensors::bag::BagConfig config;
   config.imu_topic = "/imu";
   config.lidar_topic = "/lidar";
   config.radar_topic = "/radar";
   config.radar_trigger_topic = "/radar/trigger";
-  BagReader reader;
+  sensors::bag::BagReader reader;
   std::string error;
   const bool ok = reader.open(path, config, &error);
   check_error(ok, error);
   if (!ok) return 0;
-  std::vector<ImuSample> imu;
-  std::vector<RadarFrame> radar;
-  std::vector<LidarScan> scans;
+  std::vector<sensors::ImuSample> imu;
+  std::vector<sensors::RadarFrame> radar;
+  std::vector<sensors::LidarScan> scans;
   error.clear();
   const bool rok = reader.read_all(&imu, &radar, &scans, &error);
   check_error(rok, error);
