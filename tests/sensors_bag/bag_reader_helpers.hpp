@@ -74,17 +74,28 @@ inline void check_time_order(const std::vector<Delivery>& order) {
   }
 }
 
-// Opens `path` with c and reads it, deliveries in time order; the scans delivered.
-inline std::vector<LidarScan> read_scans(BagReader* r, const std::string& path, const BagConfig& c) {
-  std::string err;
-  REQUIRE_OK(r->open(path, c, &err));
+// What a bag delivered.
+struct BagContents {
   std::vector<ImuSample> imu;
   std::vector<RadarFrame> radar;
   std::vector<LidarScan> scans;
+};
+
+// Opens `path` with c and reads it through *r (whose stats() the caller may check), its
+// deliveries required in time order.
+inline BagContents read_in_order(BagReader* r, const std::string& path, const BagConfig& c) {
+  std::string err;
+  REQUIRE_OK(r->open(path, c, &err));
+  BagContents out;
   std::vector<Delivery> order;
-  REQUIRE_OK(read_everything(r, &imu, &radar, &scans, &order, &err));
+  REQUIRE_OK(read_everything(r, &out.imu, &out.radar, &out.scans, &order, &err));
   check_time_order(order);
-  return scans;
+  return out;
+}
+
+// The scans of read_in_order.
+inline std::vector<LidarScan> read_scans(BagReader* r, const std::string& path, const BagConfig& c) {
+  return read_in_order(r, path, c).scans;
 }
 
 }  // namespace trail::sensors::bag::testing

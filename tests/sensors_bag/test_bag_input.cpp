@@ -72,14 +72,7 @@ TEST_CASE("measurements come in time order; late ones beyond the window are coun
   for (double window : {1.0, 0.1}) {
     c.reorder_window_s = window;
     BagReader r;
-    std::string err;
-    REQUIRE_OK(r.open(path, c, &err));
-    std::vector<ImuSample> imu;
-    std::vector<RadarFrame> radar;
-    std::vector<LidarScan> scans;
-    std::vector<Delivery> order;
-    REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
-    check_time_order(order);
+    const auto [imu, radar, scans] = read_in_order(&r, path, c);
     CHECK(imu.size() == 200);
     if (window == 1.0) {
       CHECK(radar.size() == 7);

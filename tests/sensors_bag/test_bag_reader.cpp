@@ -32,14 +32,7 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       REQUIRE(parse_radar_layout(layout, &c.radar.layout));
       c.radar.fields = default_radar_fields(c.radar.layout);
       BagReader r;
-      std::string err;
-      REQUIRE_OK(r.open(path, c, &err));
-      std::vector<ImuSample> imu;
-      std::vector<RadarFrame> radar;
-      std::vector<LidarScan> scans;
-      std::vector<Delivery> order;
-      REQUIRE_OK(read_everything(&r, &imu, &radar, &scans, &order, &err));
-      check_time_order(order);
+      const auto [imu, radar, scans] = read_in_order(&r, path, c);
       CHECK(imu.size() == 200);
       CHECK(imu.front().t == Approx(kT0).margin(1e-6).epsilon(0));
       CHECK(imu.front().gyro.z() == 0.03);
