@@ -55,6 +55,7 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       BagConfig late = c;
       late.calibration.radar_time_offset_s = 0.03;
       BagReader r_late;
+      std::string err;
       std::vector<ImuSample> imu_late;
       std::vector<RadarFrame> radar_late;
       REQUIRE_OK(r_late.open(path, late, &err));
