@@ -69,7 +69,10 @@ TEST_CASE("radar layouts round trip through ROS 1, ROS 2 and MCAP bags", "[bag][
       wrong.radar.fields = default_radar_fields(wrong.radar.layout);
       BagReader r2;
       REQUIRE_OK(r2.open(path, wrong, &err));
-      CHECK_FALSE(r2.read_all(&imu, &radar, &scans, &err));
+      std::vector<ImuSample> imu2;
+      std::vector<RadarFrame> radar2;
+      std::vector<LidarScan> scans2;
+      CHECK_FALSE(r2.read_all(&imu2, &radar2, &scans2, &err));
       CHECK(contains(err, "no field"));
       CHECK(contains(err, "/radar message 0"));
     }
