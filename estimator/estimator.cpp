@@ -363,8 +363,8 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   if (spikes.accel > 0 || spikes.gyro > 0) {
     counters.accel_held += spikes.accel;
     counters.gyro_held += spikes.gyro;
-    if (spikes.accel > 0) held_note.first_accel_t = t0 - opt.still_duration_s;
-    if (spikes.gyro > 0) held_note.first_gyro_t = t0 - opt.still_duration_s;
+    if (spikes.accel > 0) held_note.first_accel_t = spikes.accel_t;
+    if (spikes.gyro > 0) held_note.first_gyro_t = spikes.gyro_t;
     held_note.accel_max = std::max(held_note.accel_max, spikes.accel_dev);
     held_note.gyro_max = std::max(held_note.gyro_max, spikes.gyro_dev);
     ++held_note.windows;

@@ -55,6 +55,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   // all of its readings in the window are held.
   const bool acc_all = 4 * acc_off > n, gyro_all = 4 * gyro_off > n;
   int k = 0, acc_held = 0, gyro_held = 0;
+  double acc_t = 0.0, gyro_t = 0.0;  // the first held reading of each sensor
   for (sensors::ImuSample& m : imu) {
     if (!in_span(m.t, t_a, t_b)) continue;
     std::uint8_t& h = held[std::size_t(k++)];
@@ -63,11 +64,11 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
     // The propagation and every later reader see the held values.
     if (h & kAccelHeld) {
       m.acc = f_ref;
-      ++acc_held;
+      if (acc_held++ == 0) acc_t = m.t;
     }
     if (h & kGyroHeld) {
       m.gyro = w_ref;
-      ++gyro_held;
+      if (gyro_held++ == 0) gyro_t = m.t;
     }
   }
   ++held_note.windows;
@@ -75,7 +76,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   std::string text;
   if (acc_held > 0) {
     diag->accel_held = acc_held;
-    if (counters.accel_held == 0) held_note.first_accel_t = t_a;
+    if (counters.accel_held == 0) held_note.first_accel_t = acc_t;
     counters.accel_held += acc_held;
     held_note.accel_max = std::max(held_note.accel_max, acc_dev);
     std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off the solved motion)",
@@ -84,7 +85,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   }
   if (gyro_held > 0) {
     diag->gyro_held = gyro_held;
-    if (counters.gyro_held == 0) held_note.first_gyro_t = t_a;
+    if (counters.gyro_held == 0) held_note.first_gyro_t = gyro_t;
     counters.gyro_held += gyro_held;
     held_note.gyro_max = std::max(held_note.gyro_max, gyro_dev);
     std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", gyro_held,

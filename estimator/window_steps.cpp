@@ -127,12 +127,12 @@ SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double 
     const double da = (m->acc - acc_med).norm(), dg = (m->gyro - gyro_med).norm();
     if (acc_max > 0.0 && da > acc_max) {
       m->acc = acc_med;
-      ++out.accel;
+      if (out.accel++ == 0) out.accel_t = m->t;
       out.accel_dev = std::max(out.accel_dev, da);
     }
     if (gyro_max > 0.0 && dg > gyro_max) {
       m->gyro = gyro_med;
-      ++out.gyro;
+      if (out.gyro++ == 0) out.gyro_t = m->t;
       out.gyro_dev = std::max(out.gyro_dev, dg);
     }
   }

@@ -69,6 +69,7 @@ StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_
 struct SpikeCount {
   int accel = 0, gyro = 0;
   double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distances held
+  double accel_t = 0.0, gyro_t = 0.0;      ///< the first held reading's time
 };
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max);

@@ -379,8 +379,10 @@ TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a g
     CHECK(run.counters.accel_held == 1);
     CHECK(run.counters.gyro_held == 5);
     CHECK(run.counters.velocity_resets == 0);
-    CHECK(notes_starting(run, "warning: IMU readings far from the motion solved just before them were held").size() ==
-          1);
+    const auto held_notes = notes_starting(run, "warning: IMU readings far from the motion solved just before them");
+    REQUIRE(held_notes.size() == 1);
+    CHECK(held_notes.front().find("accelerometer 1 (from t = 5.00 s") != std::string::npos);
+    CHECK(held_notes.front().find("gyro 5 (from t = 7.00 s") != std::string::npos);
     int held_windows = 0;
     for (const auto& r : run.results) {
       if (r.diag.message.find("accelerometer held (1 of") != std::string::npos) {

@@ -290,6 +290,8 @@ TEST_CASE("window steps: start-up spikes are held at the span's median, the rest
   CHECK(spikes.gyro == 1);
   CHECK(spikes.accel_dev > 5000.0);
   CHECK(spikes.gyro_dev == Approx(40.0).margin(0.1));
+  CHECK(spikes.accel_t == imu[100].t);
+  CHECK(spikes.gyro_t == imu[200].t);
   // Held at the median: within the noise of the true specific force and rate.
   CHECK((imu[100].acc - Eigen::Vector3d(0.1, -0.2, 9.81)).norm() < 0.05);
   CHECK(imu[200].gyro.norm() < 0.01);
