@@ -229,6 +229,15 @@ Eigen::Vector3d position_error_before(const testing::SimResult& sim, const estim
     if (std::abs(p.t - last->t) < std::abs(g->t - last->t)) g = &p;
   return last->T_W_I.t - g->T_W_I.t;
 }
+
+/// The drift a fault left in mode m's run: the change of its position error from before t0
+/// to the end of the run.
+double drift_after(const testing::SimResult& sim, Mode m, double t0) {
+  const auto& run = sim.get(m).run;
+  return (position_error_before(sim, run, std::numeric_limits<double>::infinity()) -
+          position_error_before(sim, run, t0))
+      .norm();
+}
 }  // namespace
 
 // An accelerometer that reads ten times the truth for one second (a shock, a saturated
@@ -250,10 +259,7 @@ TEST_CASE("faults: a velocity lost to a 1 s accelerometer fault is reset to the 
   off.velocity_reset_mps = 0.0;
   const auto without = run_modes(spec, {Mode::kFull}, off);
   // The drift the fault left: the change of the position error across it, to the end.
-  auto drift = [&](const testing::SimResult& sim, Mode m) {
-    const auto& run = sim.get(m).run;
-    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 5.0)).norm();
-  };
+  auto drift = [](const testing::SimResult& sim, Mode m) { return drift_after(sim, m, 5.0); };
   const double drift_off = drift(without, Mode::kFull);
   CHECK(without.get(Mode::kFull).run.counters.velocity_resets == 0);
   CHECK(drift_off > 100.0);
@@ -365,10 +371,7 @@ TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a g
   const auto clean = run_modes(clean_spec, modes);
   const auto screened = run_modes(spec, modes);
   const auto without = run_modes(spec, {Mode::kLio}, unscreened());
-  auto drift = [&](const testing::SimResult& sim, Mode m) {
-    const auto& run = sim.get(m).run;
-    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 4.9)).norm();
-  };
+  auto drift = [](const testing::SimResult& sim, Mode m) { return drift_after(sim, m, 4.9); };
   const double lio_without = drift(without, Mode::kLio);
   CHECK(lio_without > 1.0);
   for (Mode m : modes) {
@@ -420,10 +423,7 @@ TEST_CASE("faults: a 1 s accelerometer fault in lio is held and the LiDAR carrie
   spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_accel(in, 5.0, 6.0, 10.0); };
   const auto screened = run_modes(spec, {Mode::kLio});
   const auto without = run_modes(spec, {Mode::kLio}, unscreened());
-  auto drift = [&](const testing::SimResult& sim) {
-    const auto& run = sim.get(Mode::kLio).run;
-    return (position_error_before(sim, run, spec.duration_s + 1.0) - position_error_before(sim, run, 5.0)).norm();
-  };
+  auto drift = [](const testing::SimResult& sim) { return drift_after(sim, Mode::kLio, 5.0); };
   const auto& run = screened.get(Mode::kLio).run;
   INFO("drift " << drift(screened) << " m screened, " << drift(without) << " m without; held "
                 << run.counters.accel_held);
@@ -449,10 +449,7 @@ TEST_CASE("faults: a glitch in every chunk is held reading by reading", "[odomet
   };
   const auto screened = run_modes(spec, {Mode::kLio});
   const auto without = run_modes(spec, {Mode::kLio}, unscreened());
-  auto drift_of = [&](const testing::SimResult& sim) {
-    const auto& r = sim.get(Mode::kLio).run;
-    return (position_error_before(sim, r, spec.duration_s + 1.0) - position_error_before(sim, r, 4.9)).norm();
-  };
+  auto drift_of = [](const testing::SimResult& sim) { return drift_after(sim, Mode::kLio, 4.9); };
   const auto& run = screened.get(Mode::kLio).run;
   const double drift = drift_of(screened);
   INFO("drift " << drift << " m (" << drift_of(without) << " m unscreened), held " << run.counters.accel_held);
