@@ -271,7 +271,12 @@ std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
 }
 
 void Estimator::Impl::prune(double t_keep) {
-  while (imu.size() > 2 && imu[1].t < t_keep) imu.pop_front();
+  // The IMU keeps kGapMeanSpan_s before the reading in effect at t_keep too: across a gap
+  // (the next reading beyond t_keep), propagate_imu and the gap's prior take their mean.
+  std::size_t k0 = 0;
+  while (k0 < imu.size() && imu[k0].t < t_keep) ++k0;
+  const double t_imu = k0 > 0 ? std::min(t_keep, imu[k0 - 1].t - kGapMeanSpan_s) : t_keep;
+  while (imu.size() > 2 && imu[1].t < t_imu) imu.pop_front();
   while (!radar.empty() && radar.front().t < t_keep) {
     radar.pop_front();
     ++counters.radar_frames_unused;

@@ -502,3 +502,41 @@ TEST_CASE("faults: a spike threshold below the platform's motion is named in the
   CHECK(run.metrics.ate_rmse_m < 3.0 * clean.get(Mode::kFull).metrics.ate_rmse_m);
   for (const auto& r : run.run.results) CHECK_FALSE(r.diag.status == "failed");
 }
+
+// An IMU that stops for 3 s in `rio`, where nothing but the IMU levels the estimate: the gap is
+// bridged with the mean reading of the half second before it, which the IMU buffer keeps for
+// as long as the gap lasts. (When the buffer let those readings go, the last one was held:
+// mid-swing of the gait, it tilted the estimate 30 deg by the gap's end, 8 velocity resets
+// followed and the tilt took 40 s to come back.)
+TEST_CASE("faults: a 3 s IMU gap in rio is bridged level", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 12.0;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) {
+    auto in_gap = [](const sensors::ImuSample& s) { return s.t >= 5.0 && s.t < 8.0; };
+    in.imu.erase(std::remove_if(in.imu.begin(), in.imu.end(), in_gap), in.imu.end());
+  };
+  const auto sim = run_modes(spec, {Mode::kRio});
+  const auto& run = sim.get(Mode::kRio).run;
+  // The angle between the estimate's and the truth's body z axes: roll and pitch error.
+  double tilt_max = 0.0;
+  for (const auto& r : run.results) {
+    if (!r.has_pose) continue;
+    const sensors::StampedPose* g = &sim.gt.front();
+    for (const auto& p : sim.gt)
+      if (std::abs(p.t - r.t) < std::abs(g->t - r.t)) g = &p;
+    const double c = (r.T_W_I.R.col(2)).dot(g->T_W_I.R.col(2));
+    tilt_max = std::max(tilt_max, std::acos(std::clamp(c, -1.0, 1.0)));
+  }
+  INFO("tilt up to " << tilt_max * 180.0 / 3.14159265 << " deg; drift " << drift_after(sim, Mode::kRio, 4.9)
+                     << " m; resets " << run.counters.velocity_resets);
+  CHECK(tilt_max < 6.0 * 3.14159265 / 180.0);  // 43 deg when the mean was lost
+  CHECK(run.counters.velocity_resets == 0);
+  CHECK(drift_after(sim, Mode::kRio, 4.9) < 1.0);
+  int bridged = 0;
+  for (const auto& r : run.results) {
+    if (r.diag.message.find("IMU gap of") != std::string::npos) ++bridged;
+    CHECK_FALSE(r.diag.status == "failed");
+  }
+  CHECK(bridged >= 25);
+}
