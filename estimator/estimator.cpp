@@ -367,14 +367,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
     }
     return res;
   }
-  if (spikes.accel > 0 || spikes.gyro > 0) {
-    counters.accel_held += spikes.accel;
-    counters.gyro_held += spikes.gyro;
-    if (spikes.accel > 0) held_note.first_accel_t = spikes.accel_t;
-    if (spikes.gyro > 0) held_note.first_gyro_t = spikes.gyro_t;
-    held_note.accel_max = std::max(held_note.accel_max, spikes.accel_dev);
-    held_note.gyro_max = std::max(held_note.gyro_max, spikes.gyro_dev);
-    ++held_note.windows;
+  if (record_held(spikes)) {
     char buf[200];
     std::snprintf(buf, sizeof buf, "start-up: %d accelerometer and %d gyro reading(s) held at the span's median", spikes.accel,
                   spikes.gyro);

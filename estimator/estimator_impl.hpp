@@ -374,10 +374,16 @@ struct Estimator::Impl {
   bool reset_velocity_to_radar(double t_a, ScanDiagnostics* diag);
   bool reduce_prior_to_rotation();
   double first_reset_t = 0.0, last_reset_t = 0.0;
+  /// Before the window's spline is extended: holds the window's accelerometer (gyro) readings
+  /// that lie more than accel_spike_mps2 (gyro_spike_rads) from what the motion solved up to
+  /// t_a reads there -- all of them when over a quarter do -- at that value (in `imu`), and
+  /// flags them in imu_held: the solve then treats them as an IMU gap's.
+  void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
+  /// Adds s's held readings to counters and held_note; false when it held none.
+  bool record_held(const SpikeCount& s);
   /// screen_imu: per reading of the window (in the order of ImuWindow::samples), which of its
   /// sensors were held (kAccelHeld | kGyroHeld); empty when none. For the run's note: when the
   /// first readings were held and the largest distance that held any.
-  static constexpr std::uint8_t kAccelHeld = 1, kGyroHeld = 2;
   std::vector<std::uint8_t> imu_held;
   struct HeldNote {
     double first_accel_t = 0.0, first_gyro_t = 0.0;
@@ -469,11 +475,6 @@ struct Estimator::Impl {
   };
   /// Step 7: <= association_rounds x lm_iterations_per_round; round 0 uses the association
   /// already in *L, later rounds re-associate the points that moved.
-  /// Before the window's spline is extended: holds the window's accelerometer (gyro) readings
-  /// that lie more than accel_spike_mps2 (gyro_spike_rads) from what the motion solved up to
-  /// t_a reads there -- all of them when over a quarter do -- at that value (in `imu`), and
-  /// flags them in imu_held: the solve then treats them as an IMU gap's.
-  void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
   JointSolve joint_solve(const WindowInputs& in, const std::vector<double>& dscale, WindowLidar* L,
                          ScanDiagnostics* diag);
   /// The window's result after its solve: the pose at t_b, the failure and gap notes, the

@@ -18,78 +18,49 @@ namespace trail::estimator {
 
 using namespace detail;
 
-namespace {
-bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
-}  // namespace
+bool Estimator::Impl::record_held(const SpikeCount& s) {
+  if (s.accel == 0 && s.gyro == 0) return false;
+  if (s.accel > 0) {
+    if (counters.accel_held == 0) held_note.first_accel_t = s.accel_t;
+    counters.accel_held += s.accel;
+    held_note.accel_max = std::max(held_note.accel_max, s.accel_dev);
+  }
+  if (s.gyro > 0) {
+    if (counters.gyro_held == 0) held_note.first_gyro_t = s.gyro_t;
+    counters.gyro_held += s.gyro;
+    held_note.gyro_max = std::max(held_note.gyro_max, s.gyro_dev);
+  }
+  ++held_note.windows;
+  return true;
+}
 
 void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) {
   // What the solved motion reads at t_a, in the IMU frame: specific force and rate (biases in).
   const Matrix3d R_a = traj->rot.rotation(t_a);
   const Vector3d f_ref = R_a.transpose() * (traj->pos.acceleration(t_a) - g_W) + ba;
   const Vector3d w_ref = traj->rot.angular_velocity(t_a) + bg;
-  std::vector<std::uint8_t>& held = imu_held;
-  held.clear();
-  int n = 0, acc_off = 0, gyro_off = 0;
-  double acc_dev = 0.0, gyro_dev = 0.0;
-  for (const sensors::ImuSample& m : imu) {
-    if (!in_span(m.t, t_a, t_b)) continue;
-    const double da = (m.acc - f_ref).norm(), dg = (m.gyro - w_ref).norm();
-    acc_dev = std::max(acc_dev, da);
-    gyro_dev = std::max(gyro_dev, dg);
-    const bool a_off = opt.accel_spike_mps2 > 0.0 && da > opt.accel_spike_mps2;
-    const bool g_off = opt.gyro_spike_rads > 0.0 && dg > opt.gyro_spike_rads;
-    held.push_back(std::uint8_t((a_off ? kAccelHeld : 0) | (g_off ? kGyroHeld : 0)));
-    acc_off += a_off ? 1 : 0;
-    gyro_off += g_off ? 1 : 0;
-    ++n;
-  }
-  diag->accel_dev_max = acc_dev;
-  diag->gyro_dev_max = gyro_dev;
-  if (acc_off == 0 && gyro_off == 0) {
-    held.clear();
-    return;
-  }
   // A spike holds its own readings. When over a quarter of a sensor's readings are off, the
   // sensor itself is suspect (a fault that scales the readings leaves some of them, where the
   // specific force is small, within the threshold, and they would carry the estimate away):
-  // all of its readings in the window are held.
-  const bool acc_all = 4 * acc_off > n, gyro_all = 4 * gyro_off > n;
-  int k = 0, acc_held = 0, gyro_held = 0;
-  double acc_t = 0.0, gyro_t = 0.0;  // the first held reading of each sensor
-  for (sensors::ImuSample& m : imu) {
-    if (!in_span(m.t, t_a, t_b)) continue;
-    std::uint8_t& h = held[std::size_t(k++)];
-    if (acc_all) h |= kAccelHeld;
-    if (gyro_all) h |= kGyroHeld;
-    // The propagation and every later reader see the held values.
-    if (h & kAccelHeld) {
-      m.acc = f_ref;
-      if (acc_held++ == 0) acc_t = m.t;
-    }
-    if (h & kGyroHeld) {
-      m.gyro = w_ref;
-      if (gyro_held++ == 0) gyro_t = m.t;
-    }
-  }
-  ++held_note.windows;
+  // all of its readings in the window are held. The propagation and every later reader see
+  // the held values.
+  const SpikeCount s =
+      hold_readings(&imu, t_a, t_b, f_ref, w_ref, opt.accel_spike_mps2, opt.gyro_spike_rads, true, &imu_held);
+  diag->accel_dev_max = s.accel_dev;
+  diag->gyro_dev_max = s.gyro_dev;
+  diag->accel_held = s.accel;
+  diag->gyro_held = s.gyro;
+  if (!record_held(s)) return;
   char buf[240];
   std::string text;
-  if (acc_held > 0) {
-    diag->accel_held = acc_held;
-    if (counters.accel_held == 0) held_note.first_accel_t = acc_t;
-    counters.accel_held += acc_held;
-    held_note.accel_max = std::max(held_note.accel_max, acc_dev);
+  if (s.accel > 0) {
     std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off the solved motion)",
-                  acc_held, n, acc_dev);
+                  s.accel, s.readings, s.accel_dev);
     text = buf;
   }
-  if (gyro_held > 0) {
-    diag->gyro_held = gyro_held;
-    if (counters.gyro_held == 0) held_note.first_gyro_t = gyro_t;
-    counters.gyro_held += gyro_held;
-    held_note.gyro_max = std::max(held_note.gyro_max, gyro_dev);
-    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", gyro_held,
-                  n, gyro_dev);
+  if (s.gyro > 0) {
+    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", s.gyro,
+                  s.readings, s.gyro_dev);
     text += (text.empty() ? "" : "; ") + std::string(buf);
   }
   prepend_message(&diag->message, text);

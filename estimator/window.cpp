@@ -15,11 +15,6 @@ using namespace detail;
 
 namespace {
 
-/// Window membership is exactly half-open, t_a <= t < t_b, with t_b of one window equal to t_a
-/// of the next, so every sample belongs to exactly one window, and seg(t) >= seg(t_a): no
-/// residual of window k touches a control point an earlier window marginalised.
-bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
-
 /// Fills *out (ImuWindow, estimator_impl.hpp) for [t_a, t_b), keeping its memory.
 void collect_imu_window(const std::deque<sensors::ImuSample>& imu, double t_a, double t_b, double imu_gap_s,
                         ImuWindow* out) {

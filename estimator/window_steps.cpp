@@ -104,13 +104,56 @@ double still_gyro_bias_sigma(const StillStats& still, double lo, double hi) {
   return std::clamp(std::isfinite(se) ? se : hi, lo, std::max(lo, hi));
 }
 
+SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, const Vector3d& acc_ref,
+                         const Vector3d& gyro_ref, double acc_max, double gyro_max, bool all_over_quarter,
+                         std::vector<std::uint8_t>* held) {
+  SpikeCount out;
+  std::vector<std::uint8_t> local;
+  std::vector<std::uint8_t>& h = held ? *held : local;
+  h.clear();
+  int acc_off = 0, gyro_off = 0;
+  for (const sensors::ImuSample& m : *imu) {
+    if (!in_span(m.t, t_from, t_to)) continue;
+    const double da = (m.acc - acc_ref).norm(), dg = (m.gyro - gyro_ref).norm();
+    out.accel_dev = std::max(out.accel_dev, da);
+    out.gyro_dev = std::max(out.gyro_dev, dg);
+    const bool a_off = acc_max > 0.0 && da > acc_max;
+    const bool g_off = gyro_max > 0.0 && dg > gyro_max;
+    h.push_back(std::uint8_t((a_off ? kAccelHeld : 0) | (g_off ? kGyroHeld : 0)));
+    acc_off += a_off ? 1 : 0;
+    gyro_off += g_off ? 1 : 0;
+    ++out.readings;
+  }
+  if (acc_off == 0 && gyro_off == 0) {
+    h.clear();
+    return out;
+  }
+  const bool acc_all = all_over_quarter && 4 * acc_off > out.readings;
+  const bool gyro_all = all_over_quarter && 4 * gyro_off > out.readings;
+  std::size_t k = 0;
+  for (sensors::ImuSample& m : *imu) {
+    if (!in_span(m.t, t_from, t_to)) continue;
+    std::uint8_t& b = h[k++];
+    if (acc_all) b |= kAccelHeld;
+    if (gyro_all) b |= kGyroHeld;
+    if (b & kAccelHeld) {
+      m.acc = acc_ref;
+      if (out.accel++ == 0) out.accel_t = m.t;
+    }
+    if (b & kGyroHeld) {
+      m.gyro = gyro_ref;
+      if (out.gyro++ == 0) out.gyro_t = m.t;
+    }
+  }
+  return out;
+}
+
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max) {
-  SpikeCount out;
-  std::vector<sensors::ImuSample*> in;
-  for (auto& m : *imu)
-    if (m.t >= t_from && m.t < t_to) in.push_back(&m);
-  if (in.size() < 3) return out;
+  std::vector<const sensors::ImuSample*> in;
+  for (const auto& m : *imu)
+    if (in_span(m.t, t_from, t_to)) in.push_back(&m);
+  if (in.size() < 3) return {};
   std::vector<double> c(in.size());
   auto median = [&](auto get) {
     Vector3d med;
@@ -123,20 +166,7 @@ SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double 
   };
   const Vector3d acc_med = median([](const sensors::ImuSample& m) { return m.acc; });
   const Vector3d gyro_med = median([](const sensors::ImuSample& m) { return m.gyro; });
-  for (sensors::ImuSample* m : in) {
-    const double da = (m->acc - acc_med).norm(), dg = (m->gyro - gyro_med).norm();
-    if (acc_max > 0.0 && da > acc_max) {
-      m->acc = acc_med;
-      if (out.accel++ == 0) out.accel_t = m->t;
-      out.accel_dev = std::max(out.accel_dev, da);
-    }
-    if (gyro_max > 0.0 && dg > gyro_max) {
-      m->gyro = gyro_med;
-      if (out.gyro++ == 0) out.gyro_t = m->t;
-      out.gyro_dev = std::max(out.gyro_dev, dg);
-    }
-  }
-  return out;
+  return hold_readings(imu, t_from, t_to, acc_med, gyro_med, acc_max, gyro_max, false);
 }
 
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,

@@ -1,8 +1,9 @@
 #pragma once
 // Free functions for the steps of a window (internal to trail_estimator).
+#include <cstdint>
 #include <deque>
-#include <limits>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <random>
 #include <string>
@@ -62,15 +63,32 @@ struct StillStats {
 };
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
 
-/// Spikes about the median: the readings in [t_from, t_to) whose accelerometer (gyro) lies
-/// farther than acc_max [m/s^2] (gyro_max [rad/s]) from the component-wise median of that span
-/// are set to the median, before the start-up's statistics (a glitch in the still period would
-/// read as motion and tilt the gravity). Thresholds <= 0: that sensor is not screened.
+/// Window membership is exactly half-open, t_a <= t < t_b, with t_b of one window equal to t_a
+/// of the next, so every sample belongs to exactly one window, and seg(t) >= seg(t_a): no
+/// residual of window k touches a control point an earlier window marginalised.
+inline bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t_b; }
+
+/// IMU readings held at a reference (the spike screen: Options::accel_spike_mps2,
+/// gyro_spike_rads), over the readings of one span.
 struct SpikeCount {
-  int accel = 0, gyro = 0;
-  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distances held
+  int readings = 0;                        ///< in the span
+  int accel = 0, gyro = 0;                 ///< held
+  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distance of any reading from its reference
   double accel_t = 0.0, gyro_t = 0.0;      ///< the first held reading's time
 };
+/// Per reading: which of its sensors hold_readings held.
+constexpr std::uint8_t kAccelHeld = 1, kGyroHeld = 2;
+/// Sets each reading of [t_from, t_to) whose accelerometer (gyro) lies farther than acc_max
+/// [m/s^2] (gyro_max [rad/s]) from acc_ref (gyro_ref) to that reference; with
+/// all_over_quarter, every reading of a sensor when over a quarter of them are that far.
+/// Thresholds <= 0: that sensor is not screened. *held (optional): per reading of the span in
+/// order, kAccelHeld | kGyroHeld; empty when none was held.
+SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to,
+                         const Eigen::Vector3d& acc_ref, const Eigen::Vector3d& gyro_ref, double acc_max,
+                         double gyro_max, bool all_over_quarter, std::vector<std::uint8_t>* held = nullptr);
+/// Spikes about the median: hold_readings with the component-wise median of [t_from, t_to) as
+/// the reference, reading by reading, before the start-up's statistics (a glitch in the still
+/// period would read as motion and tilt the gravity).
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max);
 
