@@ -363,11 +363,8 @@ TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a g
     }
   };
   const std::vector<Mode> modes{Mode::kLio, Mode::kFull, Mode::kRio};
-  const auto clean_spec = [&] {
-    SimSpec c = spec;
-    c.tamper = nullptr;
-    return c;
-  }();
+  SimSpec clean_spec = spec;
+  clean_spec.tamper = nullptr;
   const auto clean = run_modes(clean_spec, modes);
   const auto screened = run_modes(spec, modes);
   const auto without = run_modes(spec, {Mode::kLio}, unscreened());
