@@ -7,6 +7,7 @@ trail_add_library(trail_frontend
     preprocess.cpp
     kdtree.cpp
     normals.cpp
+    sym3.cpp
     weighting.cpp
     radar_filter.cpp
     local_map.cpp

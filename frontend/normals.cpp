@@ -9,6 +9,7 @@
 
 #include "frontend/kdtree.hpp"
 #include "frontend/preprocess.hpp"
+#include "frontend/sym3_impl.hpp"
 
 namespace trail::frontend {
 
@@ -60,30 +61,42 @@ struct ScanNormalEstimator::Impl {
     const float max_d2 = static_cast<float>(options.max_neighbor_dist_m * options.max_neighbor_dist_m);
     if (grid.knn(pts[s], options.k, idx, d2) < options.k) return false;
     if (d2->back() > max_d2) return false;
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (std::size_t i : *idx) c += pts[i].cast<double>();
-    c /= double(idx->size());
-    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    // One pass: the moments about the sample point (every neighbour within max_dist of it, so
+    // no cancellation in double), then the covariance about the centroid.
+    const Eigen::Vector3d o = pts[s].cast<double>();
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
     for (std::size_t i : *idx) {
-      const Eigen::Vector3d e = pts[i].cast<double>() - c;
-      C.noalias() += e * e.transpose();
+      const Eigen::Vector3d e = pts[i].cast<double>() - o;
+      sum += e;
+      xx += e.x() * e.x();
+      xy += e.x() * e.y();
+      xz += e.x() * e.z();
+      yy += e.y() * e.y();
+      yz += e.y() * e.z();
+      zz += e.z() * e.z();
     }
-    C /= double(idx->size());
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-    es.computeDirect(C);  // ascending eigenvalues
-    const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+    const double inv_n = 1.0 / double(idx->size());
+    const Eigen::Vector3d mu = sum * inv_n;
+    Eigen::Matrix3d C;  // upper triangle
+    C(0, 0) = xx * inv_n - mu.x() * mu.x();
+    C(0, 1) = xy * inv_n - mu.x() * mu.y();
+    C(0, 2) = xz * inv_n - mu.x() * mu.z();
+    C(1, 1) = yy * inv_n - mu.y() * mu.y();
+    C(1, 2) = yz * inv_n - mu.y() * mu.z();
+    C(2, 2) = zz * inv_n - mu.z() * mu.z();
+    const Eigen::Vector3d ev = detail::eigenvaluesSym3(C);  // ascending
     const double tr = ev.sum();
     if (!(tr > 0.0)) return false;
     if (ev(0) / tr > options.max_curvature) return false;
     if (ev(1) < options.min_in_plane_ratio * ev(2)) return false;
-    Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+    Eigen::Vector3d n = detail::smallestEigenvectorSym3(C, ev);
     double max_dist = 0.0;
-    for (std::size_t i : *idx) max_dist = std::max(max_dist, std::abs(n.dot(pts[i].cast<double>() - c)));
+    for (std::size_t i : *idx) max_dist = std::max(max_dist, std::abs(n.dot(pts[i].cast<double>() - o - mu)));
     if (max_dist > options.max_plane_dist_m) return false;
-    const Eigen::Vector3d p = pts[s].cast<double>();
-    if (n.dot(p) > 0.0) n = -n;  // towards the sensor at the origin
+    if (n.dot(o) > 0.0) n = -n;  // towards the sensor at the origin
     f->n = n;
-    f->p = p;
+    f->p = o;
     return true;
   }
 };

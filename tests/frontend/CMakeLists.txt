@@ -6,4 +6,5 @@ trail_add_test(test_frontend
     test_radar_filter.cpp
     test_local_map.cpp
     test_rank_select.cpp
+    test_sym3.cpp
   LIBS trail_frontend)
