@@ -284,7 +284,6 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
                                     : I.find({cell0[0] + dx, cell0[1] + dy, cell0[2] + dz});
     return c == Impl::kNone ? empty : c;
   };
-  auto inBlock = [&](int d, int a) { return d == 0 || d == near[a]; };
   for (int dx : {0, near[0]})
     for (int dy : {0, near[1]})
       for (int dz : {0, near[2]})
@@ -294,25 +293,32 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   const float final_d2 = static_cast<float>(bound * bound * (1.0 - 1e-5));
   std::size_t inside = 0;
   for (std::size_t q = 0; q < n; ++q) inside += cd[q] < final_d2 ? 1 : 0;
-  if (inside >= k) {
-    select();
-  } else {
-    // A cell whose box lies beyond the current threshold holds no point the search keeps
-    // (the threshold only falls): skip it without a lookup. Box distances per axis and
-    // offset -1, 0, +1, with a margin for the float distances' rounding.
-    std::array<std::array<double, 3>, 3> box;
-    for (int a = 0; a < 3; ++a) box[a] = {frac[a] * frac[a], 0.0, (1.0 - frac[a]) * (1.0 - frac[a])};
+  if (inside < k) {
+    // The other 19 cells: per axis the offset 0, the near side or the far side (-near), at
+    // least one far. A cell whose box lies beyond the current threshold holds no point the
+    // search keeps (the threshold only falls): skipped without a lookup. Per axis and choice
+    // the offset and the squared box distance (with a margin for the float distances'
+    // rounding).
     const double cell2 = I.cell * I.cell * (1.0 - 1e-4);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          if (inBlock(dx, 0) && inBlock(dy, 1) && inBlock(dz, 2)) continue;  // done in stage 1
-          const double b2 = (box[0][dx + 1] + box[1][dy + 1] + box[2][dz + 1]) * cell2;
-          if (b2 > double(thr)) continue;
-          scan(cellAt(dx, dy, dz));
-        }
-    select();
+    std::array<std::array<double, 3>, 3> box;
+    std::array<std::array<int, 3>, 3> off;
+    for (int a = 0; a < 3; ++a) {
+      const double lo2 = frac[a] * frac[a], hi2 = (1.0 - frac[a]) * (1.0 - frac[a]);
+      box[a] = {0.0, std::min(lo2, hi2) * cell2, std::max(lo2, hi2) * cell2};
+      off[a] = {0, near[a], -near[a]};
+    }
+    static constexpr std::uint8_t kStage2[19][3] = {
+        {2, 0, 0}, {0, 2, 0}, {0, 0, 2},                                                  // faces
+        {2, 1, 0}, {2, 0, 1}, {1, 2, 0}, {0, 2, 1}, {1, 0, 2}, {0, 1, 2},                  // edges
+        {2, 2, 0}, {2, 0, 2}, {0, 2, 2},                                                  // edges
+        {2, 1, 1}, {1, 2, 1}, {1, 1, 2}, {2, 2, 1}, {2, 1, 2}, {1, 2, 2}, {2, 2, 2}};     // corners
+    for (const auto& c : kStage2) {
+      const double b2 = box[0][c[0]] + box[1][c[1]] + box[2][c[2]];
+      if (b2 > double(thr)) continue;
+      scan(cellAt(off[0][c[0]], off[1][c[1]], off[2][c[2]]));
+    }
   }
+  select();
   for (std::size_t q = 0; q < n; ++q) {
     indices->push_back(static_cast<std::size_t>(ci[q]));
     sq_dists->push_back(cd[q]);
