@@ -209,6 +209,23 @@ solver::ResidualPtr make_accel_smoothness_factor(const SplitSpline& traj, double
                                  return a;
                                });
 }
+solver::ResidualPtr make_vertical_velocity_prior_factor(const SplitSpline& traj, double t, double vz0,
+                                                        solver::ResidualArena* arena) {
+  return make_spline_factor<1>(arena, traj, t, true, false,
+                               [vz0](const SplitSpline& tr, double tt, ResidualJacobian<1>* J) {
+                                 spline::RdJacobian Jv;
+                                 const Vector3d v = tr.pos.velocity(tt, J ? &Jv : nullptr);
+                                 if (J) {
+                                   J->start_index = Jv.start_index;
+                                   for (int k = 0; k < 4; ++k) {
+                                     J->d_rot[k].setZero();
+                                     J->d_pos[k] = Jv.w[std::size_t(k)] * Eigen::RowVector3d::UnitZ();
+                                   }
+                                   J->d_bias.setZero();
+                                 }
+                                 return v.z() - vz0;
+                               });
+}
 solver::ResidualPtr make_doppler_factor(const SplitSpline& traj, double t,
                                         const spline::Extrinsic& T_I_R, const Vector3d& l_R,
                                         double doppler, solver::ResidualArena* arena) {

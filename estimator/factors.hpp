@@ -61,6 +61,11 @@ solver::ResidualPtr make_point_plane_factor(const spline::SplitSpline& traj, dou
 /// (zero Jacobian) + 4 pos.
 solver::ResidualPtr make_accel_smoothness_factor(const spline::SplitSpline& traj, double t,
                                                  solver::ResidualArena* arena = nullptr);
+/// r = p'_z(t) - vz0, the world vertical velocity of the position spline about vz0: with the
+/// motion prior, the bridge of an accelerometer gap in what the radar barely sees (the mean
+/// vertical velocity before it). Blocks as make_accel_smoothness_factor.
+solver::ResidualPtr make_vertical_velocity_prior_factor(const spline::SplitSpline& traj, double t, double vz0,
+                                                        solver::ResidualArena* arena = nullptr);
 /// r = b_k - b_{k-1}; blocks (b_k, b_{k-1}).
 solver::ResidualPtr make_bias_walk_factor(const Eigen::Vector3d* b_k, const Eigen::Vector3d* b_km1,
                                           solver::ResidualArena* arena = nullptr);

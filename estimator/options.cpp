@@ -50,6 +50,7 @@ bool Options::is_valid(std::string* why) const {
   if (!(doppler_los_sigma_az_rad >= 0.0 && doppler_los_sigma_az_rad < 0.5))
     return fail(why, "doppler_los_sigma_az_rad", "must be in [0, 0.5) rad");
   TRAIL_REQUIRE_POSITIVE(lidar_huber_scale)
+  if (!(imu_gap_velocity_sigma >= 0.0)) return fail(why, "imu_gap_velocity_sigma", "must be >= 0 m/s (0: off)");
   if (!(accel_spike_mps2 >= 0.0)) return fail(why, "accel_spike_mps2", "must be >= 0 m/s^2 (0: never)");
   if (!(gyro_spike_rads >= 0.0)) return fail(why, "gyro_spike_rads", "must be >= 0 rad/s (0: never)");
   TRAIL_REQUIRE_POSITIVE(gyro_bias_prior_sigma)

@@ -189,6 +189,8 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   // Held readings (screen_imu) count as an IMU gap's: the gyro's held rate at the gap's
   // sigma, the motion prior in place of the accelerometer.
   const double w_gap_gyro = 1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma);
+  const double w_gap_vel =
+      opt.imu_gap_velocity_sigma > 0.0 ? 1.0 / (opt.imu_gap_velocity_sigma * opt.imu_gap_velocity_sigma) : 0.0;
   const bool any_held = w.held.size() == w.imu.size();
   for (std::size_t i = 0; i < w.imu.size(); ++i) {
     const sensors::ImuSample* m = w.imu[i];
@@ -202,6 +204,9 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     if (h & kAccelHeld) {
       P.add_residual(make_accel_smoothness_factor(*traj, m->t, &P.arena()), all.data(), all.size(),
                      solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+      if (w.bridge_velocity_ok && m->t >= w.bridge_velocity_from)
+        P.add_residual(make_vertical_velocity_prior_factor(*traj, m->t, w.bridge_velocity.z(), &P.arena()), all.data(), all.size(),
+                       solver::ResidualWeight(w_gap_vel));
       continue;
     }
     all.push_back(id_ba);
@@ -217,6 +222,9 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     spline_blocks(P, *traj, s, true, &all);
     P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+    if (w.bridge_velocity_ok && gs.t >= w.bridge_velocity_from)
+      P.add_residual(make_vertical_velocity_prior_factor(*traj, gs.t, w.bridge_velocity.z(), &P.arena()), all.data(), all.size(),
+                     solver::ResidualWeight(w_gap_vel));
   }
   if (w.radar_on) {
     const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
@@ -455,6 +463,33 @@ ScanResult Estimator::Impl::finish_window(double t_a, double t_b, bool first, bo
   return res;
 }
 
+// The velocity an accelerometer bridge holds its vertical to (Options::imu_gap_velocity_sigma):
+// the mean of the solved motion's over the kGapMeanSpan_s before the first bridged window, kept
+// while the bridge lasts. Taken afresh each window it followed the Doppler's own drift in what
+// the radar barely sees, and `rio` drifted more than with no velocity prior at all; holding all
+// three axes held a world velocity through the tunnel's bends (x10 accelerometer from 8 s to
+// the end: 14 m instead of 4). A velocity reset's window re-seeds the velocity from the radar:
+// no prior from before it.
+void Estimator::Impl::set_bridge_velocity(double t_a, bool restart, WindowInputs* w) {
+  const bool bridged = !w->gaps.empty() || std::any_of(w->held.begin(), w->held.end(), [](std::uint8_t h) {
+    return (h & kAccelHeld) != 0;
+  });
+  if (!bridged || restart) bridge_velocity_ok = false;
+  if (bridged && !restart && !bridge_velocity_ok && opt.imu_gap_velocity_sigma > 0.0 &&
+      t_a - kGapMeanSpan_s >= traj->pos.t_min()) {
+    constexpr int kSteps = 50;
+    bridge_velocity.setZero();
+    for (int i = 0; i < kSteps; ++i)
+      bridge_velocity += traj->pos.velocity(t_a - kGapMeanSpan_s * (double(i) + 0.5) / kSteps);
+    bridge_velocity /= double(kSteps);
+    bridge_velocity_ok = true;
+    bridge_t0 = t_a;
+  }
+  w->bridge_velocity = bridge_velocity;
+  w->bridge_velocity_ok = bridge_velocity_ok;
+  w->bridge_velocity_from = bridge_t0 + kBridgeVelocityDelay_s;
+}
+
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -499,7 +534,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // The radar re-acquired far from the estimate's velocity: the window starts again from it.
   const bool velocity_reset = !first && radar_on && reset_velocity_to_radar(t_a, &diag);
 
-  const WindowInputs inputs{t_a, t_b, first, imu_w, imu_held, gap_samples, dop, radar_on};
+  WindowInputs inputs{t_a, t_b, first, imu_w, imu_held, gap_samples, dop, radar_on};
+  set_bridge_velocity(t_a, first || velocity_reset, &inputs);
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.

@@ -124,6 +124,11 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
 /// [s] the span before an IMU gap whose mean reading bridges it (propagate_imu, and the gap's
 /// motion prior on the rate).
 constexpr double kGapMeanSpan_s = 0.5;
+/// An accelerometer bridge holds the velocity to the mean before it (imu_gap_velocity_sigma)
+/// from this long after it began on: over a short bridge the motion prior's held velocity is
+/// the closer guess (the gait's velocity swings about its mean within a step), over a long one
+/// the mean (a held velocity drifts where the radar does not see it).
+constexpr double kBridgeVelocityDelay_s = 0.5;
 /// The mean gyro and accelerometer readings of imu[k] and those up to span_s before it.
 struct ImuMean {
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero(), acc = Eigen::Vector3d::Zero();

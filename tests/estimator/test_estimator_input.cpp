@@ -41,6 +41,13 @@ TEST_CASE("estimator: invalid options are rejected at construction with the fiel
   spike = {};
   spike.accel_spike_mps2 = spike.gyro_spike_rads = 0.0;
   CHECK(spike.is_valid(&why));
+  // The accelerometer bridge's vertical velocity prior: 0 (off) or a positive sigma.
+  estimator::Options bridge;
+  bridge.imu_gap_velocity_sigma = -0.1;
+  CHECK_FALSE(bridge.is_valid(&why));
+  CHECK(why.find("imu_gap_velocity_sigma") != std::string::npos);
+  bridge.imu_gap_velocity_sigma = 0.0;
+  CHECK(bridge.is_valid(&why));
 }
 
 TEST_CASE("estimator: a calibration it cannot use is rejected at construction with the field name",

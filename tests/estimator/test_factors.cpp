@@ -83,6 +83,7 @@ TEST_CASE("factors: every estimator factor matches central differences", "[facto
         {"gyro", P.add_residual(estimator::make_gyro_factor(traj, t, v, &bg), rot_bg)},
         {"accel", P.add_residual(estimator::make_accel_factor(traj, t, v, Eigen::Vector3d(0, 0, -9.81), &ba), all_ba)},
         {"accel_smoothness", P.add_residual(estimator::make_accel_smoothness_factor(traj, t), all)},
+        {"vertical_velocity_prior", P.add_residual(estimator::make_vertical_velocity_prior_factor(traj, t, 0.4), all)},
         {"doppler", P.add_residual(estimator::make_doppler_factor(traj, t, T, l, 0.3), all)},
         {"point_plane", P.add_residual(estimator::make_point_plane_factor(traj, t, T, v, l, -v), all)},
         {"bias_walk", P.add_residual(estimator::make_bias_walk_factor(&bg, &bprev), {id_bg, id_bp})},
