@@ -270,19 +270,19 @@ struct Estimator::Impl {
     const std::vector<detail::GapSample>& gaps;
     const std::vector<DopplerObs>& dop;
     bool radar_on;
-    /// Where the accelerometer is bridged (held readings, gaps): the mean world velocity the
-    /// solved motion had over the kGapMeanSpan_s before the bridge began (bridge_velocity_ok
-    /// false: none); its vertical is the bridge's prior from bridge_velocity_from on.
-    Eigen::Vector3d bridge_velocity = Eigen::Vector3d::Zero();
-    bool bridge_velocity_ok = false;
-    double bridge_velocity_from = 0.0;  ///< the prior's first sample time
+    /// Where the accelerometer is bridged (held readings, gaps): the mean vertical world
+    /// velocity the solved motion had over the kGapMeanSpan_s before the bridge began, the
+    /// bridge's prior from bridge_vz_from on (bridge_vz_ok false: none).
+    double bridge_vz = 0.0;
+    bool bridge_vz_ok = false;
+    double bridge_vz_from = 0.0;
   };
   /// The accelerometer bridge's velocity (Options::imu_gap_velocity_sigma) into w: computed
   /// when a bridge begins, kept while it lasts; restart (the first window, a velocity reset):
   /// none this window.
   void set_bridge_velocity(double t_a, bool restart, WindowInputs* w);
-  Eigen::Vector3d bridge_velocity = Eigen::Vector3d::Zero();
-  bool bridge_velocity_ok = false;
+  double bridge_vz = 0.0;
+  bool bridge_vz_ok = false;
   double bridge_t0 = 0.0;  ///< the first bridged window's t_a
   /// Step 4's degeneracy diagnosis of the preprocessed scan; *ms_normals: its time.
   frontend::Degeneracy diagnose_scan(const std::vector<sensors::LidarPoint>& base, double t_a, double t_b,

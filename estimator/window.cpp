@@ -187,10 +187,16 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   const solver::BlockId id_ba = P.add_vector_block(&ba);
   BlockList rot, all;  // block lists, refilled per residual
   // Held readings (screen_imu) count as an IMU gap's: the gyro's held rate at the gap's
-  // sigma, the motion prior in place of the accelerometer.
+  // sigma, the motion prior in place of the accelerometer, and the bridge's vertical velocity
+  // prior (set_bridge_velocity).
   const double w_gap_gyro = 1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma);
-  const double w_gap_vel =
+  const double w_gap_vz =
       opt.imu_gap_velocity_sigma > 0.0 ? 1.0 / (opt.imu_gap_velocity_sigma * opt.imu_gap_velocity_sigma) : 0.0;
+  auto add_vertical_prior = [&](double t) {
+    if (!w.bridge_vz_ok || t < w.bridge_vz_from) return;
+    P.add_residual(make_vertical_velocity_prior_factor(*traj, t, w.bridge_vz, &P.arena()), all.data(), all.size(),
+                   solver::ResidualWeight(w_gap_vz));
+  };
   const bool any_held = w.held.size() == w.imu.size();
   for (std::size_t i = 0; i < w.imu.size(); ++i) {
     const sensors::ImuSample* m = w.imu[i];
@@ -204,9 +210,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     if (h & kAccelHeld) {
       P.add_residual(make_accel_smoothness_factor(*traj, m->t, &P.arena()), all.data(), all.size(),
                      solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
-      if (w.bridge_velocity_ok && m->t >= w.bridge_velocity_from)
-        P.add_residual(make_vertical_velocity_prior_factor(*traj, m->t, w.bridge_velocity.z(), &P.arena()), all.data(), all.size(),
-                       solver::ResidualWeight(w_gap_vel));
+      add_vertical_prior(m->t);
       continue;
     }
     all.push_back(id_ba);
@@ -222,9 +226,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     spline_blocks(P, *traj, s, true, &all);
     P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
-    if (w.bridge_velocity_ok && gs.t >= w.bridge_velocity_from)
-      P.add_residual(make_vertical_velocity_prior_factor(*traj, gs.t, w.bridge_velocity.z(), &P.arena()), all.data(), all.size(),
-                     solver::ResidualWeight(w_gap_vel));
+    add_vertical_prior(gs.t);
   }
   if (w.radar_on) {
     const bool eiv = opt.doppler_los_sigma_el_rad > 0.0 || opt.doppler_los_sigma_az_rad > 0.0;
@@ -474,20 +476,20 @@ void Estimator::Impl::set_bridge_velocity(double t_a, bool restart, WindowInputs
   const bool bridged = !w->gaps.empty() || std::any_of(w->held.begin(), w->held.end(), [](std::uint8_t h) {
     return (h & kAccelHeld) != 0;
   });
-  if (!bridged || restart) bridge_velocity_ok = false;
-  if (bridged && !restart && !bridge_velocity_ok && opt.imu_gap_velocity_sigma > 0.0 &&
+  if (!bridged || restart) bridge_vz_ok = false;
+  if (bridged && !restart && !bridge_vz_ok && opt.imu_gap_velocity_sigma > 0.0 &&
       t_a - kGapMeanSpan_s >= traj->pos.t_min()) {
     constexpr int kSteps = 50;
-    bridge_velocity.setZero();
+    bridge_vz = 0.0;
     for (int i = 0; i < kSteps; ++i)
-      bridge_velocity += traj->pos.velocity(t_a - kGapMeanSpan_s * (double(i) + 0.5) / kSteps);
-    bridge_velocity /= double(kSteps);
-    bridge_velocity_ok = true;
+      bridge_vz += traj->pos.velocity(t_a - kGapMeanSpan_s * (double(i) + 0.5) / kSteps).z();
+    bridge_vz /= double(kSteps);
+    bridge_vz_ok = true;
     bridge_t0 = t_a;
   }
-  w->bridge_velocity = bridge_velocity;
-  w->bridge_velocity_ok = bridge_velocity_ok;
-  w->bridge_velocity_from = bridge_t0 + kBridgeVelocityDelay_s;
+  w->bridge_vz = bridge_vz;
+  w->bridge_vz_ok = bridge_vz_ok;
+  w->bridge_vz_from = bridge_t0 + kBridgeVelocityDelay_s;
 }
 
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
