@@ -39,9 +39,10 @@ Eigen::Vector3d eigenvaluesSym3(const Eigen::Matrix3d& C) {
   const double l2 = 0.5 * s + std::sqrt(std::max(0.0, 0.25 * s * s - q));
   const double l1 = l2 > 0.0 ? q / l2 : 0.0;
   out << l0, std::max(l0, l1), std::max(l1, l2);
-  // Near a repeated smallest root the cubic is flat there and rounding in it moves the root
-  // by ~sqrt(eps) (cbrt(eps) for a triple one): such spectra (no plane; the checks reject
-  // them) take the closed form, exact to rounding.
+  // Near a repeated smallest root the cubic is flat and rounding in it moves the root by
+  // ~sqrt(eps) of the scale (cbrt(eps) at a triple one: 1.4e-6 for the identity): such spectra
+  // (no plane; the planarity checks reject them) take Eigen's closed form, which holds them to
+  // ~1e-8 (test_sym3.cpp).
   if (out(1) - out(0) <= 1e-3 * out(2)) {
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     const Eigen::Matrix3d S = C.selfadjointView<Eigen::Upper>();
