@@ -500,6 +500,37 @@ TEST_CASE("faults: a spike threshold below the platform's motion is named in the
   for (const auto& r : run.run.results) CHECK_FALSE(r.diag.status == "failed");
 }
 
+// `rio` holds its vertical velocity with the Doppler alone, and the radar's elevation noise
+// biases the Doppler's fit of it (errors in variables): without the gait, which hides it
+// otherwise, the estimate sinks steadily. The correction at the simulator's own sigmas (4 / 1
+// deg) takes the drift out. Default off (one option set in every mode): this pins what it is for.
+TEST_CASE("rio: the errors-in-variables correction takes out the vertical drift of the radar's angle noise",
+          "[odometry]") {
+  SimSpec spec;
+  spec.scene = "building";
+  spec.duration_s = 25.0;
+  spec.gait = false;
+  estimator::Options eiv;
+  eiv.doppler_los_sigma_el_rad = 4.0 * M_PI / 180.0;
+  eiv.doppler_los_sigma_az_rad = 1.0 * M_PI / 180.0;
+  const auto plain = run_modes(spec, {Mode::kRio});
+  const auto corrected = run_modes(spec, {Mode::kRio}, eiv);
+  auto sink = [](const testing::SimResult& sim) {
+    const auto& run = sim.get(Mode::kRio).run;
+    return (position_error_before(sim, run, std::numeric_limits<double>::infinity()) -
+            position_error_before(sim, run, 5.0))
+        .z();
+  };
+  const double z_plain = sink(plain), z_eiv = sink(corrected);
+  const double ate_plain = plain.get(Mode::kRio).metrics.ate_rmse_m;
+  const double ate_eiv = corrected.get(Mode::kRio).metrics.ate_rmse_m;
+  INFO("vertical drift from 5 s to the end " << z_plain << " m, corrected " << z_eiv << " m; ATE " << ate_plain
+                                             << " -> " << ate_eiv << " m");
+  CHECK(z_plain < -0.3);
+  CHECK(std::abs(z_eiv) < 0.35 * std::abs(z_plain));  // -1.12 -> +0.26 m
+  CHECK(ate_eiv < 0.6 * ate_plain);  // 0.105 -> 0.046 m
+}
+
 // An IMU that stops for 3 s in `rio`, where nothing but the IMU levels the estimate: the gap is
 // bridged with the mean reading of the half second before it, which the IMU buffer keeps for
 // as long as the gap lasts. (When the buffer let those readings go, the last one was held:
