@@ -7,7 +7,7 @@
 #include <cmath>
 #include <limits>
 
-#include "frontend/rank_select.hpp"
+#include "frontend/rank_select_impl.hpp"
 #include "frontend/voxel_key.hpp"
 
 namespace trail::frontend {

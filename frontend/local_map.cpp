@@ -9,7 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "frontend/rank_select.hpp"
+#include "frontend/rank_select_impl.hpp"
 #include "frontend/voxel_key.hpp"
 
 namespace trail::frontend {

@@ -1,6 +1,7 @@
 #pragma once
 // Internal: integer voxel coordinates packed into one 64-bit hash key (21 bits per axis,
-// +-1e6 cells). Not installed as public API.
+// +-1e6 cells). Installed only because local_map.hpp's members use FlatKeyIndex; namespace
+// detail, not public API.
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>

@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-#include "frontend/rank_select.hpp"
+#include "frontend/rank_select_impl.hpp"
 
 namespace det = trail::frontend::detail;
 

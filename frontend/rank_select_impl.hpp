@@ -1,6 +1,6 @@
 #pragma once
 // Internal: the k nearest of a small candidate buffer, shared by the scan grid's and the
-// local map's k-nearest searches. Not installed as public API.
+// local map's k-nearest searches. Not installed (an _impl header) and not public API.
 #include <algorithm>
 #include <cassert>
 #include <cstddef>
