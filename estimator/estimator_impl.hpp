@@ -270,19 +270,14 @@ struct Estimator::Impl {
     const std::vector<detail::GapSample>& gaps;
     const std::vector<DopplerObs>& dop;
     bool radar_on;
-    /// Where the accelerometer is bridged (held readings, gaps): the mean vertical world
-    /// velocity the solved motion had over the kGapMeanSpan_s before the bridge began, the
-    /// bridge's prior from bridge_vz_from on (bridge_vz_ok false: none).
-    double bridge_vz = 0.0;
-    bool bridge_vz_ok = false;
-    double bridge_vz_from = 0.0;
   };
-  /// The accelerometer bridge's velocity (Options::imu_gap_velocity_sigma) into w: computed
-  /// when a bridge begins, kept while it lasts; restart (the first window, a velocity reset):
-  /// none this window.
-  void set_bridge_velocity(double t_a, bool restart, WindowInputs* w);
+  /// The accelerometer bridge (Options::imu_gap_velocity_sigma) for window w: when its
+  /// accelerometer is bridged (held readings, gaps) and no bridge is open, the mean vertical
+  /// world velocity the solved motion had over the kGapMeanSpan_s before t_a, kept while the
+  /// bridge lasts; restart (the first window, a velocity reset) or no bridge: none.
+  void update_bridge(const WindowInputs& w, bool restart);
   double bridge_vz = 0.0;
-  bool bridge_vz_ok = false;
+  bool bridge_open = false;
   double bridge_t0 = 0.0;  ///< the first bridged window's t_a
   /// Step 4's degeneracy diagnosis of the preprocessed scan; *ms_normals: its time.
   frontend::Degeneracy diagnose_scan(const std::vector<sensors::LidarPoint>& base, double t_a, double t_b,

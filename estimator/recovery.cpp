@@ -1,6 +1,7 @@
 // IMU faults. The spike screen (Options::accel_spike_mps2, gyro_spike_rads): readings far
 // from the solved motion are held at it before the window's spline is extended (screen_imu;
-// called from run_window first). Recovery from a lost velocity (Options::velocity_reset_mps):
+// called from run_window first); the vertical velocity prior of an accelerometer bridge, held
+// readings or an IMU gap (update_bridge). Recovery from a lost velocity (Options::velocity_reset_mps):
 // after the radar's gate has locked out and RANSAC re-acquired it far from the estimate, the
 // window starts again from the radar (reset_velocity_to_radar), keeping the prior's rotation
 // and gyro bias (reduce_prior_to_rotation). Called from run_window after the radar filter.
@@ -64,6 +65,30 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
     text += (text.empty() ? "" : "; ") + std::string(buf);
   }
   prepend_message(&diag->message, text);
+}
+
+// The vertical velocity an accelerometer bridge holds to (Options::imu_gap_velocity_sigma): the
+// mean of the solved motion's over the kGapMeanSpan_s before the first bridged window, kept
+// while the bridge lasts. Taken afresh each window it followed the Doppler's own drift in what
+// the radar barely sees, and `rio` drifted more than with no velocity prior at all; holding all
+// three axes held a world velocity through the tunnel's bends (x10 accelerometer from 8 s to
+// the end: 14 m instead of 4). A velocity reset's window re-seeds the velocity from the radar:
+// no prior from before it.
+void Estimator::Impl::update_bridge(const WindowInputs& w, bool restart) {
+  const bool bridged = !w.gaps.empty() || std::any_of(w.held.begin(), w.held.end(), [](std::uint8_t h) {
+    return (h & kAccelHeld) != 0;
+  });
+  if (!bridged || restart) bridge_open = false;
+  if (bridged && !restart && !bridge_open && opt.imu_gap_velocity_sigma > 0.0 &&
+      w.t_a - kGapMeanSpan_s >= traj->pos.t_min()) {
+    constexpr int kSteps = 50;
+    bridge_vz = 0.0;
+    for (int i = 0; i < kSteps; ++i)
+      bridge_vz += traj->pos.velocity(w.t_a - kGapMeanSpan_s * (double(i) + 0.5) / kSteps).z();
+    bridge_vz /= double(kSteps);
+    bridge_open = true;
+    bridge_t0 = w.t_a;
+  }
 }
 
 // The position control points and b_a, which a fault corrupts, marginalised out of the

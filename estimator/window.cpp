@@ -188,13 +188,14 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
   BlockList rot, all;  // block lists, refilled per residual
   // Held readings (screen_imu) count as an IMU gap's: the gyro's held rate at the gap's
   // sigma, the motion prior in place of the accelerometer, and the bridge's vertical velocity
-  // prior (set_bridge_velocity).
+  // prior (update_bridge) from kBridgeVelocityDelay_s into the bridge on.
   const double w_gap_gyro = 1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma);
+  const double w_gap_acc = 1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma);
   const double w_gap_vz =
       opt.imu_gap_velocity_sigma > 0.0 ? 1.0 / (opt.imu_gap_velocity_sigma * opt.imu_gap_velocity_sigma) : 0.0;
   auto add_vertical_prior = [&](double t) {
-    if (!w.bridge_vz_ok || t < w.bridge_vz_from) return;
-    P.add_residual(make_vertical_velocity_prior_factor(*traj, t, w.bridge_vz, &P.arena()), all.data(), all.size(),
+    if (!bridge_open || t < bridge_t0 + kBridgeVelocityDelay_s) return;
+    P.add_residual(make_vertical_velocity_prior_factor(*traj, t, bridge_vz, &P.arena()), all.data(), all.size(),
                    solver::ResidualWeight(w_gap_vz));
   };
   const bool any_held = w.held.size() == w.imu.size();
@@ -209,7 +210,7 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     spline_blocks(P, *traj, s, true, &all);
     if (h & kAccelHeld) {
       P.add_residual(make_accel_smoothness_factor(*traj, m->t, &P.arena()), all.data(), all.size(),
-                     solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+                     solver::ResidualWeight(w_gap_acc));
       add_vertical_prior(m->t);
       continue;
     }
@@ -222,10 +223,10 @@ void Estimator::Impl::add_base_residuals(solver::Problem& P, const WindowInputs&
     spline_blocks(P, *traj, s, false, &rot);
     rot.push_back(id_bg);
     P.add_residual(make_gyro_factor(*traj, gs.t, gs.gyro, &bg, &P.arena()), rot.data(), rot.size(),
-                   solver::ResidualWeight(1.0 / (opt.imu_gap_gyro_sigma * opt.imu_gap_gyro_sigma)));
+                   solver::ResidualWeight(w_gap_gyro));
     spline_blocks(P, *traj, s, true, &all);
     P.add_residual(make_accel_smoothness_factor(*traj, gs.t, &P.arena()), all.data(), all.size(),
-                   solver::ResidualWeight(1.0 / (opt.imu_gap_accel_sigma * opt.imu_gap_accel_sigma)));
+                   solver::ResidualWeight(w_gap_acc));
     add_vertical_prior(gs.t);
   }
   if (w.radar_on) {
@@ -465,33 +466,6 @@ ScanResult Estimator::Impl::finish_window(double t_a, double t_b, bool first, bo
   return res;
 }
 
-// The velocity an accelerometer bridge holds its vertical to (Options::imu_gap_velocity_sigma):
-// the mean of the solved motion's over the kGapMeanSpan_s before the first bridged window, kept
-// while the bridge lasts. Taken afresh each window it followed the Doppler's own drift in what
-// the radar barely sees, and `rio` drifted more than with no velocity prior at all; holding all
-// three axes held a world velocity through the tunnel's bends (x10 accelerometer from 8 s to
-// the end: 14 m instead of 4). A velocity reset's window re-seeds the velocity from the radar:
-// no prior from before it.
-void Estimator::Impl::set_bridge_velocity(double t_a, bool restart, WindowInputs* w) {
-  const bool bridged = !w->gaps.empty() || std::any_of(w->held.begin(), w->held.end(), [](std::uint8_t h) {
-    return (h & kAccelHeld) != 0;
-  });
-  if (!bridged || restart) bridge_vz_ok = false;
-  if (bridged && !restart && !bridge_vz_ok && opt.imu_gap_velocity_sigma > 0.0 &&
-      t_a - kGapMeanSpan_s >= traj->pos.t_min()) {
-    constexpr int kSteps = 50;
-    bridge_vz = 0.0;
-    for (int i = 0; i < kSteps; ++i)
-      bridge_vz += traj->pos.velocity(t_a - kGapMeanSpan_s * (double(i) + 0.5) / kSteps).z();
-    bridge_vz /= double(kSteps);
-    bridge_vz_ok = true;
-    bridge_t0 = t_a;
-  }
-  w->bridge_vz = bridge_vz;
-  w->bridge_vz_ok = bridge_vz_ok;
-  w->bridge_vz_from = bridge_t0 + kBridgeVelocityDelay_s;
-}
-
 ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::LidarScan* scan,
                                        bool first, ScanDiagnostics diag) {
   const auto t_start = Clock::now();
@@ -536,8 +510,8 @@ ScanResult Estimator::Impl::run_window(double t_a, double t_b, const sensors::Li
   // The radar re-acquired far from the estimate's velocity: the window starts again from it.
   const bool velocity_reset = !first && radar_on && reset_velocity_to_radar(t_a, &diag);
 
-  WindowInputs inputs{t_a, t_b, first, imu_w, imu_held, gap_samples, dop, radar_on};
-  set_bridge_velocity(t_a, first || velocity_reset, &inputs);
+  const WindowInputs inputs{t_a, t_b, first, imu_w, imu_held, gap_samples, dop, radar_on};
+  update_bridge(inputs, first || velocity_reset);
 
   // LiDAR preprocessing (crop to the window's half-open span, voxel filter) needs no spline,
   // so it runs on a worker while RI initialisation solves.
