@@ -345,8 +345,7 @@ ScanResult Estimator::Impl::startup(double t0, double t_b, const sensors::LidarS
   ScanResult res;
   res.t = t_b;
   // As standstill_stats decides coverage, so that a span is screened (and counted) once.
-  const bool covered =
-      !imu.empty() && imu.front().t <= t0 - opt.still_duration_s + 0.02 && imu.back().t >= t0 - 0.02;
+  const bool covered = imu_spans(imu, t0 - opt.still_duration_s, t0);
   // Spikes in the start-up span (the still period and the first window) are held at its
   // median before they can read as motion or tilt the gravity (the later windows' screen,
   // screen_imu, needs a solved motion).

@@ -159,8 +159,7 @@ SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double 
     Vector3d med;
     for (int a = 0; a < 3; ++a) {
       for (std::size_t i = 0; i < in.size(); ++i) c[i] = get(*in[i])(a);
-      std::nth_element(c.begin(), c.begin() + std::ptrdiff_t(c.size() / 2), c.end());
-      med(a) = c[c.size() / 2];
+      med(a) = upper_median(c);
     }
     return med;
   };
@@ -172,7 +171,7 @@ SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double 
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,
                             double t_to) {
   StillStats s;
-  if (imu.empty() || imu.front().t > t_from + 0.02 || imu.back().t < t_to - 0.02) return s;
+  if (!imu_spans(imu, t_from, t_to)) return s;
   std::vector<const sensors::ImuSample*> in;
   for (const auto& m : imu)
     if (m.t >= t_from && m.t < t_to) in.push_back(&m);

@@ -62,6 +62,11 @@ struct StillStats {
   double gyro_rms = 0;       ///< RMS of |gyro - mean_gyro| [rad/s] (white noise: sqrt(3) sigma)
 };
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to);
+/// The buffered IMU reaches from t_from to t_to, to within 20 ms at either end (the span
+/// standstill_stats can call covered, given enough readings in it).
+inline bool imu_spans(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to) {
+  return !imu.empty() && imu.front().t <= t_from + 0.02 && imu.back().t >= t_to - 0.02;
+}
 
 /// Window membership is exactly half-open, t_a <= t < t_b, with t_b of one window equal to t_a
 /// of the next, so every sample belongs to exactly one window, and seg(t) >= seg(t_a): no
@@ -124,10 +129,10 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
 /// [s] the span before an IMU gap whose mean reading bridges it (propagate_imu, and the gap's
 /// motion prior on the rate).
 constexpr double kGapMeanSpan_s = 0.5;
-/// An accelerometer bridge holds the velocity to the mean before it (imu_gap_velocity_sigma)
-/// from this long after it began on: over a short bridge the motion prior's held velocity is
-/// the closer guess (the gait's velocity swings about its mean within a step), over a long one
-/// the mean (a held velocity drifts where the radar does not see it).
+/// An accelerometer bridge holds the vertical velocity to its mean before the bridge
+/// (imu_gap_velocity_sigma) from this long after it began on: over a short bridge the motion
+/// prior's held velocity is the closer guess (the gait's velocity swings about its mean within
+/// a step), over a long one the mean (a held velocity drifts where the radar does not see it).
 constexpr double kBridgeVelocityDelay_s = 0.5;
 /// The mean gyro and accelerometer readings of imu[k] and those up to span_s before it.
 struct ImuMean {
