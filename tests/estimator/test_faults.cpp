@@ -41,6 +41,15 @@ estimator::Options unscreened() {
   o.gyro_spike_rads = 0.0;
   return o;
 }
+
+/// The errors-in-variables Doppler correction (Options::doppler_los_sigma_*) at an elevation
+/// sigma of el_deg and the simulator's 1 deg in azimuth.
+estimator::Options with_los_noise(double el_deg) {
+  estimator::Options o;
+  o.doppler_los_sigma_el_rad = el_deg * M_PI / 180.0;
+  o.doppler_los_sigma_az_rad = 1.0 * M_PI / 180.0;
+  return o;
+}
 }  // namespace
 
 TEST_CASE("faults: an IMU sample going back in time is rejected and the run goes on",
@@ -165,23 +174,18 @@ TEST_CASE("faults: an oversized LOS-noise correction is capped, not followed off
   SimSpec spec;
   spec.scene = "building";
   spec.duration_s = 8.0;
-  auto with_sigma = [](double el_deg) {
-    estimator::Options o;
-    o.doppler_los_sigma_el_rad = el_deg * M_PI / 180.0;
-    o.doppler_los_sigma_az_rad = 1.0 * M_PI / 180.0;
-    return o;
-  };
+
   auto capped_note = [](const estimator::RunRecord& run) {
     return notes_starting(run, "warning: doppler_los_sigma: the errors-in-variables correction was capped").size();
   };
-  const auto big = run_modes(spec, {Mode::kFull}, with_sigma(12.0));
+  const auto big = run_modes(spec, {Mode::kFull}, with_los_noise(12.0));
   const auto& run = big.get(Mode::kFull);
   testing::check_complete(run.run);
   REQUIRE(run.metrics.ok);
   INFO("ATE with sigma_el 12 deg " << run.metrics.ate_rmse_m);
   CHECK(run.metrics.ate_rmse_m < 0.02);
   CHECK(capped_note(run.run) == 1);
-  const auto right = run_modes(spec, {Mode::kFull}, with_sigma(4.0));
+  const auto right = run_modes(spec, {Mode::kFull}, with_los_noise(4.0));
   CHECK(capped_note(right.get(Mode::kFull).run) == 0);
 }
 
@@ -230,14 +234,15 @@ Eigen::Vector3d position_error_before(const testing::SimResult& sim, const estim
   return last->T_W_I.t - g->T_W_I.t;
 }
 
-/// The drift a fault left in mode m's run: the change of its position error from before t0
-/// to the end of the run.
-double drift_after(const testing::SimResult& sim, Mode m, double t0) {
+/// The change of mode m's position error from before t0 to the end of the run.
+Eigen::Vector3d error_change_after(const testing::SimResult& sim, Mode m, double t0) {
   const auto& run = sim.get(m).run;
-  return (position_error_before(sim, run, std::numeric_limits<double>::infinity()) -
-          position_error_before(sim, run, t0))
-      .norm();
+  return position_error_before(sim, run, std::numeric_limits<double>::infinity()) -
+         position_error_before(sim, run, t0);
 }
+
+/// The drift a fault left in mode m's run: the length of that change.
+double drift_after(const testing::SimResult& sim, Mode m, double t0) { return error_change_after(sim, m, t0).norm(); }
 }  // namespace
 
 // An accelerometer that reads ten times the truth for one second (a shock, a saturated
@@ -510,18 +515,10 @@ TEST_CASE("rio: the errors-in-variables correction takes out the vertical drift 
   spec.scene = "building";
   spec.duration_s = 25.0;
   spec.gait = false;
-  estimator::Options eiv;
-  eiv.doppler_los_sigma_el_rad = 4.0 * M_PI / 180.0;
-  eiv.doppler_los_sigma_az_rad = 1.0 * M_PI / 180.0;
   const auto plain = run_modes(spec, {Mode::kRio});
-  const auto corrected = run_modes(spec, {Mode::kRio}, eiv);
-  auto sink = [](const testing::SimResult& sim) {
-    const auto& run = sim.get(Mode::kRio).run;
-    return (position_error_before(sim, run, std::numeric_limits<double>::infinity()) -
-            position_error_before(sim, run, 5.0))
-        .z();
-  };
-  const double z_plain = sink(plain), z_eiv = sink(corrected);
+  const auto corrected = run_modes(spec, {Mode::kRio}, with_los_noise(4.0));
+  const double z_plain = error_change_after(plain, Mode::kRio, 5.0).z();
+  const double z_eiv = error_change_after(corrected, Mode::kRio, 5.0).z();
   const double ate_plain = plain.get(Mode::kRio).metrics.ate_rmse_m;
   const double ate_eiv = corrected.get(Mode::kRio).metrics.ate_rmse_m;
   INFO("vertical drift from 5 s to the end " << z_plain << " m, corrected " << z_eiv << " m; ATE " << ate_plain
