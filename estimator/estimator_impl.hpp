@@ -383,9 +383,10 @@ struct Estimator::Impl {
   bool reduce_prior_to_rotation();
   double first_reset_t = 0.0, last_reset_t = 0.0;
   /// Before the window's spline is extended: holds the window's accelerometer (gyro) readings
-  /// that lie more than accel_spike_mps2 (gyro_spike_rads) from what the motion solved up to
-  /// t_a reads there -- all of them when over a quarter do -- at that value (in `imu`), and
-  /// flags them in imu_held: the solve then treats them as an IMU gap's.
+  /// that lie more than accel_spike_mps2 (gyro_spike_rads) from the window's median reading --
+  /// all of them when over a quarter do, or when that median lies that far from what the
+  /// motion solved up to t_a reads there -- at that solved value (in `imu`), and flags them in
+  /// imu_held: the solve then treats them as an IMU gap's.
   void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
   /// Adds s's held readings to counters and held_note; false when it held none.
   bool record_held(const SpikeCount& s);
@@ -393,6 +394,7 @@ struct Estimator::Impl {
   /// sensors were held (kAccelHeld | kGyroHeld); empty when none. For the run's note: when the
   /// first readings were held and the largest distance that held any.
   std::vector<std::uint8_t> imu_held;
+  std::vector<double> screen_scratch;  ///< screen_imu's median_reading
   struct HeldNote {
     double first_accel_t = 0.0, first_gyro_t = 0.0;
     double accel_max = 0.0, gyro_max = 0.0;

@@ -27,11 +27,13 @@ struct Options {
   double imu_gap_gyro_sigma = 0.5;   ///< [rad/s] and omega ~ the mean gyro of the 0.5 s before it
   /// [m/s] and the vertical velocity p'_z ~ its mean over the 0.5 s before the accelerometer
   /// was first bridged (a gap, or readings the spike screen held), on every bridged sample from
-  /// 0.5 s into the bridge on; 0: off. Without it only the radar's Doppler holds the velocity
-  /// through the bridge, and it barely sees the vertical (`rio`, building, 3 s gap: 0.47 m of
-  /// drift instead of 0.33). The horizontal stays the Doppler's: a world velocity held through
-  /// a turn would be wrong.
-  double imu_gap_velocity_sigma = 0.2;
+  /// 0.5 s into the bridge on; 0: off (the default). It helped `rio` only on a simulated gait
+  /// locked to the radar's frame rate, whose aliasing gave the Doppler a vertical velocity bias
+  /// (3 s gap, building: 0.47 m of drift without it, 0.33 with); with the gait's cadence
+  /// wandering as a walker's does it costs 6 % on average (12 gaps and accelerometer faults,
+  /// README). The horizontal stays the Doppler's: a world velocity held through a turn would
+  /// be wrong.
+  double imu_gap_velocity_sigma = 0.0;
   /// IMU spikes and faults (glitches, a shock, a scale fault): an accelerometer reading farther
   /// than accel_spike_mps2 [m/s^2] from the specific force the motion solved up to its window's
   /// start has there is held at that specific force: the IMU propagation uses it and the solve

@@ -40,15 +40,24 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   const Matrix3d R_a = traj->rot.rotation(t_a);
   const Vector3d f_ref = R_a.transpose() * (traj->pos.acceleration(t_a) - g_W) + ba;
   const Vector3d w_ref = traj->rot.angular_velocity(t_a) + bg;
-  // A spike holds its own readings. When over a quarter of a sensor's readings are off, the
-  // sensor itself is suspect (a fault that scales the readings leaves some of them, where the
-  // specific force is small, within the threshold, and they would carry the estimate away):
-  // all of its readings in the window are held. The propagation and every later reader see
-  // the held values.
-  const SpikeCount s =
-      hold_readings(&imu, t_a, t_b, f_ref, w_ref, opt.accel_spike_mps2, opt.gyro_spike_rads, true, &imu_held);
-  diag->accel_dev_max = s.accel_dev;
-  diag->gyro_dev_max = s.gyro_dev;
+  // A spike is a reading far from the window's median reading, and holds only itself: the
+  // gait moves the readings through a window by up to ~70 m/s^2 from what the motion read at
+  // its start (a foot impact, the gait's 10-20 Hz), but by half that from their median. The
+  // sensor itself is suspect, and all of its readings in the window are held, when their
+  // median is that far from the solved motion (a fault that offsets or scales the readings, or
+  // spikes in over half of them), or when over a quarter of them are spikes (a scale fault
+  // while the median reads little). The propagation and every later reader see the held values.
+  Vector3d acc_med = f_ref, gyro_med = w_ref;
+  if (!median_reading(imu, t_a, t_b, &acc_med, &gyro_med, &screen_scratch)) {
+    acc_med = f_ref;  // too few readings for a median: judged against the reference
+    gyro_med = w_ref;
+  }
+  const double acc_off = (acc_med - f_ref).norm(), gyro_off = (gyro_med - w_ref).norm();
+  const SpikeCount s = hold_readings(&imu, t_a, t_b, {acc_med, f_ref, opt.accel_spike_mps2, acc_off > opt.accel_spike_mps2},
+                                     {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads}, true,
+                                     &imu_held);
+  diag->accel_dev_max = std::max(s.accel_dev, acc_off);
+  diag->gyro_dev_max = std::max(s.gyro_dev, gyro_off);
   diag->accel_held = s.accel;
   diag->gyro_held = s.gyro;
   if (!record_held(s)) return;

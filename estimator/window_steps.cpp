@@ -93,20 +93,21 @@ void prepend_message(std::string* message, const std::string& text) {
   *message = message->empty() ? text : text + "; " + *message;
 }
 
-double upper_median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-  return v[v.size() / 2];
+double upper_median_in_place(std::vector<double>* v) {
+  if (v->empty()) return 0.0;
+  std::nth_element(v->begin(), v->begin() + std::ptrdiff_t(v->size() / 2), v->end());
+  return (*v)[v->size() / 2];
 }
+
+double upper_median(std::vector<double> v) { return upper_median_in_place(&v); }
 
 double still_gyro_bias_sigma(const StillStats& still, double lo, double hi) {
   const double se = still.samples > 0 ? still.gyro_rms / std::sqrt(3.0 * still.samples) : hi;
   return std::clamp(std::isfinite(se) ? se : hi, lo, std::max(lo, hi));
 }
 
-SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, const Vector3d& acc_ref,
-                         const Vector3d& gyro_ref, double acc_max, double gyro_max, bool all_over_quarter,
-                         std::vector<std::uint8_t>* held) {
+SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, const HoldRule& acc,
+                         const HoldRule& gyro, bool all_over_quarter, std::vector<std::uint8_t>* held) {
   SpikeCount out;
   std::vector<std::uint8_t> local;
   std::vector<std::uint8_t>& h = held ? *held : local;
@@ -114,11 +115,11 @@ SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, dou
   int acc_off = 0, gyro_off = 0;
   for (const sensors::ImuSample& m : *imu) {
     if (!in_span(m.t, t_from, t_to)) continue;
-    const double da = (m.acc - acc_ref).norm(), dg = (m.gyro - gyro_ref).norm();
+    const double da = (m.acc - acc.judge).norm(), dg = (m.gyro - gyro.judge).norm();
     out.accel_dev = std::max(out.accel_dev, da);
     out.gyro_dev = std::max(out.gyro_dev, dg);
-    const bool a_off = acc_max > 0.0 && da > acc_max;
-    const bool g_off = gyro_max > 0.0 && dg > gyro_max;
+    const bool a_off = acc.max > 0.0 && (acc.hold_all || da > acc.max);
+    const bool g_off = gyro.max > 0.0 && (gyro.hold_all || dg > gyro.max);
     h.push_back(std::uint8_t((a_off ? kAccelHeld : 0) | (g_off ? kGyroHeld : 0)));
     acc_off += a_off ? 1 : 0;
     gyro_off += g_off ? 1 : 0;
@@ -137,35 +138,36 @@ SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, dou
     if (acc_all) b |= kAccelHeld;
     if (gyro_all) b |= kGyroHeld;
     if (b & kAccelHeld) {
-      m.acc = acc_ref;
+      m.acc = acc.hold;
       if (out.accel++ == 0) out.accel_t = m.t;
     }
     if (b & kGyroHeld) {
-      m.gyro = gyro_ref;
+      m.gyro = gyro.hold;
       if (out.gyro++ == 0) out.gyro_t = m.t;
     }
   }
   return out;
 }
 
+bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Vector3d* acc_med,
+                    Vector3d* gyro_med, std::vector<double>* scratch) {
+  std::vector<double>& c = *scratch;
+  for (int a = 0; a < 6; ++a) {
+    c.clear();
+    for (const auto& m : imu)
+      if (in_span(m.t, t_from, t_to)) c.push_back(a < 3 ? m.acc(a) : m.gyro(a - 3));
+    if (c.size() < 3) return false;
+    (a < 3 ? (*acc_med)(a) : (*gyro_med)(a - 3)) = upper_median_in_place(&c);
+  }
+  return true;
+}
+
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max) {
-  std::vector<const sensors::ImuSample*> in;
-  for (const auto& m : *imu)
-    if (in_span(m.t, t_from, t_to)) in.push_back(&m);
-  if (in.size() < 3) return {};
-  std::vector<double> c(in.size());
-  auto median = [&](auto get) {
-    Vector3d med;
-    for (int a = 0; a < 3; ++a) {
-      for (std::size_t i = 0; i < in.size(); ++i) c[i] = get(*in[i])(a);
-      med(a) = upper_median(c);
-    }
-    return med;
-  };
-  const Vector3d acc_med = median([](const sensors::ImuSample& m) { return m.acc; });
-  const Vector3d gyro_med = median([](const sensors::ImuSample& m) { return m.gyro; });
-  return hold_readings(imu, t_from, t_to, acc_med, gyro_med, acc_max, gyro_max, false);
+  Vector3d acc_med, gyro_med;
+  std::vector<double> scratch;
+  if (!median_reading(*imu, t_from, t_to, &acc_med, &gyro_med, &scratch)) return {};
+  return hold_readings(imu, t_from, t_to, {acc_med, acc_med, acc_max}, {gyro_med, gyro_med, gyro_max}, false);
 }
 
 StillStats standstill_stats(const std::deque<sensors::ImuSample>& imu, double t_from,

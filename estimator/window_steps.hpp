@@ -36,6 +36,8 @@ void prepend_message(std::string* message, const std::string& text);
 
 /// The upper median of v (element size/2 in order; 0 when empty): the input checks' verdicts.
 double upper_median(std::vector<double> v);
+/// upper_median, reordering *v in place.
+double upper_median_in_place(std::vector<double>* v);
 
 /// The minimum of a time-offset check's cost over a symmetric lag grid, lag_k = lag0 + step
 /// k (step may be negative), k = 0 .. J.size() - 1, the middle entry being lag 0.
@@ -78,22 +80,31 @@ inline bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t
 struct SpikeCount {
   int readings = 0;                        ///< in the span
   int accel = 0, gyro = 0;                 ///< held
-  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distance of any reading from its reference
+  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distance of any reading from its judge
   double accel_t = 0.0, gyro_t = 0.0;      ///< the first held reading's time
 };
 /// Per reading: which of its sensors hold_readings held.
 constexpr std::uint8_t kAccelHeld = 1, kGyroHeld = 2;
-/// Sets each reading of [t_from, t_to) whose accelerometer (gyro) lies farther than acc_max
-/// [m/s^2] (gyro_max [rad/s]) from acc_ref (gyro_ref) to that reference; with
-/// all_over_quarter, every reading of a sensor when over a quarter of them are that far.
-/// Thresholds <= 0: that sensor is not screened. *held (optional): per reading of the span in
-/// order, kAccelHeld | kGyroHeld; empty when none was held.
-SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to,
-                         const Eigen::Vector3d& acc_ref, const Eigen::Vector3d& gyro_ref, double acc_max,
-                         double gyro_max, bool all_over_quarter, std::vector<std::uint8_t>* held = nullptr);
-/// Spikes about the median: hold_readings with the component-wise median of [t_from, t_to) as
-/// the reference, reading by reading, before the start-up's statistics (a glitch in the still
-/// period would read as motion and tilt the gravity).
+/// How hold_readings screens one sensor's readings (accelerometer [m/s^2] or gyro [rad/s]).
+struct HoldRule {
+  Eigen::Vector3d judge = Eigen::Vector3d::Zero();  ///< a reading farther than max from it is held
+  Eigen::Vector3d hold = Eigen::Vector3d::Zero();   ///< the value a held reading takes
+  double max = 0.0;                                 ///< <= 0: the sensor is not screened
+  bool hold_all = false;                            ///< hold every reading of the span
+};
+/// Holds each reading of [t_from, t_to) that its sensor's rule judges off; with
+/// all_over_quarter, every reading of a sensor when over a quarter of them are off.
+/// *held (optional): per reading of the span in order, kAccelHeld | kGyroHeld; empty when none
+/// was held.
+SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, const HoldRule& acc,
+                         const HoldRule& gyro, bool all_over_quarter, std::vector<std::uint8_t>* held = nullptr);
+/// Component-wise (upper) median of the readings of [t_from, t_to); false with fewer than 3.
+/// *scratch: working memory, kept by a caller that screens every window.
+bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to,
+                    Eigen::Vector3d* acc_med, Eigen::Vector3d* gyro_med, std::vector<double>* scratch);
+/// Spikes about the median: hold_readings judging and holding at median_reading, reading by
+/// reading, before the start-up's statistics (a glitch in the still period would read as
+/// motion and tilt the gravity).
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max);
 

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>  // EXPERIMENT
 
 #include "sensors/random.hpp"
 
@@ -44,6 +45,7 @@ void Trajectory::smoothstep(double x, double* s, double* ds, double* dds) {
 Trajectory::Trajectory(const PathSpec& path, double duration_s, std::uint64_t seed,
                        const TrajectoryOptions& options)
     : opt_(options), seed_(seed), duration_(duration_s) {
+  if (const char* e = std::getenv("TRAIL_CADENCE")) opt_.step_hz_variation = std::atof(e);  // EXPERIMENT
   // --- Smoothed loop: Fourier series of the polygon parameterised by arc length.
   const auto& w = path.waypoints;
   std::vector<double> cum(w.size() + 1, 0.0);
@@ -118,6 +120,48 @@ Trajectory::Trajectory(const PathSpec& path, double duration_s, std::uint64_t se
     ch_[c].impact_amp = impact[c];
     ch_[c].alternate = (c == 3 || c == 5);
   }
+
+  // --- Cadence: the step frequency wanders about step_hz by step_hz_variation (RMS), a sum of
+  // kCadenceTerms slow sinusoids whose phase integrates into the gait's (their own generator,
+  // so that the locked gait draws the same numbers as before the cadence existed).
+  if (opt_.step_hz_variation > 0.0) {
+    constexpr int kCadenceTerms = 3;
+    Rng crng(seed ^ 0xcade0ULL);
+    const double eps = opt_.step_hz_variation * std::sqrt(2.0 / kCadenceTerms);
+    for (int i = 0; i < kCadenceTerms; ++i) {
+      const double rate = 2.0 * kPi / crng.uniform(3.0, 20.0);
+      // f(t) = step_hz (1 + eps cos(rate t + phase)): the phase gains step_hz eps / rate sin(.).
+      cadence_.push_back({opt_.step_hz * eps / rate, rate, crng.uniform(0.0, 2.0 * kPi)});
+    }
+  }
+  double dm, ddm;
+  phase_offset(t_a_, &m_a_, &dm, &ddm);
+  // Impact k where the gait has run k + 0.25 cycles since t_a_ (Newton; the cycle count is
+  // monotone, its rate within a few per cent of step_hz).
+  const double f = opt_.step_hz;
+  for (std::int64_t k = 0; t_a_ + (k + 0.25) / f < duration_ + 2.0; ++k) {
+    double t = t_a_ + (k + 0.25) / f;
+    if (!cadence_.empty()) {
+      for (int it = 0; it < 8; ++it) {
+        double m;
+        phase_offset(t, &m, &dm, &ddm);
+        const double step = (f * (t - t_a_) + m - m_a_ - (k + 0.25)) / (f + dm);
+        t -= step;
+        if (std::abs(step) < 1e-12) break;
+      }
+    }
+    impact_t_.push_back(t);
+  }
+}
+
+void Trajectory::phase_offset(double t, double* m, double* dm, double* ddm) const {
+  *m = *dm = *ddm = 0.0;
+  for (const auto& c : cadence_) {
+    const double sn = std::sin(c.rate * t + c.phase), cs = std::cos(c.rate * t + c.phase);
+    *m += c.cycles * sn;
+    *dm += c.cycles * c.rate * cs;
+    *ddm -= c.cycles * c.rate * c.rate * sn;
+  }
 }
 
 double Trajectory::ramp_integral(double x) const {
@@ -168,20 +212,37 @@ void Trajectory::curve(double s, Eigen::Vector3d* c, Eigen::Vector3d* dc,
 
 double Trajectory::impact_time(std::int64_t k) const {
   const double jitter = 0.03 * (hash_uniform(seed_, 0x1357ULL, static_cast<std::uint64_t>(k)) - 0.5);
-  return t_a_ + (k + 0.25) / opt_.step_hz + jitter;
+  const double base = k < static_cast<std::int64_t>(impact_t_.size())
+                          ? impact_t_[static_cast<size_t>(k)]
+                          : t_a_ + (k + 0.25) / opt_.step_hz;
+  return base + jitter;
 }
 
-void Trajectory::channel(const Channel& ch, double t, double* v, double* dv, double* ddv) const {
+void Trajectory::channel(const Channel& ch, double t, double m, double dm, double ddm, double* v,
+                         double* dv, double* ddv) const {
   *v = *dv = *ddv = 0.0;
-  for (const auto& h : ch.harmonics) {
-    const double w = 2.0 * kPi * h.freq_hz;
-    const double sn = std::sin(w * t + h.phase), cs = std::cos(w * t + h.phase);
-    *v += h.amp * sn;
-    *dv += h.amp * w * cs;
-    *ddv -= h.amp * w * w * sn;
+  if (cadence_.empty()) {
+    for (const auto& h : ch.harmonics) {
+      const double w = 2.0 * kPi * h.freq_hz;
+      const double sn = std::sin(w * t + h.phase), cs = std::cos(w * t + h.phase);
+      *v += h.amp * sn;
+      *dv += h.amp * w * cs;
+      *ddv -= h.amp * w * w * sn;
+    }
+  } else {
+    // Harmonic k of the cadence: angle 2 pi k (step_hz t + m(t)) + phase.
+    for (const auto& h : ch.harmonics) {
+      const double w = 2.0 * kPi * h.freq_hz, k2pi = w / opt_.step_hz;
+      const double th = w * t + k2pi * m + h.phase, dth = w + k2pi * dm, ddth = k2pi * ddm;
+      const double sn = std::sin(th), cs = std::cos(th);
+      *v += h.amp * sn;
+      *dv += h.amp * dth * cs;
+      *ddv += h.amp * (ddth * cs - dth * dth * sn);
+    }
   }
   if (ch.impact_amp != 0.0 && t > t_a_ - 1.0) {
-    const std::int64_t k0 = static_cast<std::int64_t>(std::floor((t - t_a_) * opt_.step_hz));
+    const std::int64_t k0 =
+        static_cast<std::int64_t>(std::floor((t - t_a_) * opt_.step_hz + (m - m_a_)));
     const double sig2 = opt_.impact_sigma_s * opt_.impact_sigma_s;
     for (std::int64_t k = k0 - 1; k <= k0 + 1; ++k) {
       if (k < 0) continue;
@@ -203,10 +264,12 @@ TrajectoryState Trajectory::state(double t) const {
   curve(speed_ * h, &c, &dc, &ddc);
   const double sdot = speed_ * e, sddot = speed_ * de;
 
+  double m, dm, ddm;
+  phase_offset(t, &m, &dm, &ddm);
   double g[6], dg[6], ddg[6];
   for (int i = 0; i < 6; ++i) {
     double v, dv, ddv;
-    channel(ch_[i], t, &v, &dv, &ddv);
+    channel(ch_[i], t, m, dm, ddm, &v, &dv, &ddv);
     // Gait scaled by the envelope: (E g)' and (E g)''.
     g[i] = e * v;
     dg[i] = de * v + e * dv;

@@ -35,7 +35,12 @@ struct TrajectoryOptions {
   double standstill_s = 2.0;      ///< [s] still at the start (>= 1 s required by start-up)
   double end_standstill_s = 1.0;  ///< [s] still at the end
   double ramp_s = 2.0;            ///< [s] speed ramp up/down length
-  double step_hz = 2.0;           ///< [Hz] gait fundamental (step frequency)
+  double step_hz = 2.0;           ///< [Hz] gait fundamental (step frequency), its mean
+  /// RMS relative variation of the step frequency about step_hz: a seeded sum of slow
+  /// (3-20 s) sinusoids, as a walker's cadence wanders. 0 locks the gait at step_hz; with the
+  /// radar and LiDAR at 10 Hz a locked 2 Hz gait puts its 10 and 20 Hz harmonics at the same
+  /// phase in every radar frame, which biases the frames' mean velocity by a few cm/s.
+  double step_hz_variation = 0.03;
   int gait_harmonics = 10;        ///< harmonics k = 1..n of step_hz (2..20 Hz)
   double bob_m = 0.012;           ///< [m] height oscillation, first harmonic
   double sway_m = 0.004;          ///< [m] horizontal vibration, first harmonic
@@ -95,7 +100,13 @@ class Trajectory {
   void curve(double s, Eigen::Vector3d* c, Eigen::Vector3d* dc, Eigen::Vector3d* ddc) const;
   void envelope(double t, double* e, double* de, double* dde, double* h) const;
   double ramp_integral(double x) const;  // G(x) = int_0^x S
-  void channel(const Channel& ch, double t, double* v, double* dv, double* ddv) const;
+  struct Modulation {
+    double cycles, rate, phase;  // cycles * sin(rate t + phase), rate [rad/s]
+  };
+  /// The gait's phase in cycles minus step_hz t, and its first two time derivatives.
+  void phase_offset(double t, double* m, double* dm, double* ddm) const;
+  void channel(const Channel& ch, double t, double m, double dm, double ddm, double* v, double* dv,
+               double* ddv) const;
   double impact_time(std::int64_t k) const;
 
   TrajectoryOptions opt_;
@@ -107,6 +118,9 @@ class Trajectory {
   std::vector<Eigen::Vector3d> fa_, fb_;  // Fourier cos/sin coefficients, k = 1..K
   std::vector<double> g_table_;           // G at x = i / N
   Channel ch_[6];                         // x, y, z, roll, pitch, yaw
+  std::vector<Modulation> cadence_;       // empty: a gait locked at step_hz
+  double m_a_ = 0.0;                      // phase_offset at t_a_
+  std::vector<double> impact_t_;          // impact k at gait cycle k + 0.25 after t_a_ (no jitter)
 };
 
 }  // namespace trail::sensors

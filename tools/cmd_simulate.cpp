@@ -27,6 +27,7 @@ struct SimulateArgs {
   bool clean = false;
   bool miscal = false;
   bool no_gait = false;
+  bool locked_gait = false;
   double gt_rate = 200.0;
   int points = 0;
   std::string export_ply;
@@ -69,6 +70,7 @@ int run_simulate(const SimulateArgs& a) {
   opt.gt_rate_hz = a.gt_rate;
   opt.lidar_points_per_scan = a.points;
   if (a.no_gait) opt.trajectory = opt.trajectory.without_gait();
+  if (a.locked_gait) opt.trajectory.step_hz_variation = 0.0;
   Simulator sim(scene, opt, cfg);
 
   DatasetWriter writer;
@@ -94,11 +96,12 @@ int run_simulate(const SimulateArgs& a) {
   meta.gt_rate_hz = opt.gt_rate_hz;
   char sim_yaml[512];
   std::snprintf(sim_yaml, sizeof(sim_yaml),
-                "{scene: %s, seed: %llu, duration_s: %.6g, clean: %s, miscal: %s, gait: %s, "
+                "{scene: %s, seed: %llu, duration_s: %.6g, clean: %s, miscal: %s, gait: %s, cadence_variation: %.3g, "
                 "points_per_scan: %d, path_length_m: %.3f, speed_mps: %.4f, walk_start_s: %.3f, walk_end_s: %.3f}",
                 scene.name().c_str(), static_cast<unsigned long long>(opt.seed), sim.duration(),
                 opt.clean ? "true" : "false", opt.miscal ? "true" : "false",
-                opt.trajectory.has_gait() ? "true" : "false", sim.sensors().lidar_points_per_scan,
+                opt.trajectory.has_gait() ? "true" : "false",
+                opt.trajectory.has_gait() ? opt.trajectory.step_hz_variation : 0.0, sim.sensors().lidar_points_per_scan,
                 sim.trajectory().loop_length_m() * std::max(1, sim.trajectory().laps()),
                 sim.trajectory().speed_mps(), sim.trajectory().walk_start_s(),
                 sim.trajectory().walk_end_s());
@@ -125,6 +128,10 @@ void add_simulate_command(CLI::App& app) {
   cmd->add_flag("--no-gait", args->no_gait,
                 "drive the path without the legged gait (no 2-20 Hz bob, sway, roll, pitch, yaw or "
                 "foot impacts): a motion the estimator's spline can represent almost exactly");
+  cmd->add_flag("--locked-gait", args->locked_gait,
+                "keep the gait's step frequency at exactly 2 Hz instead of letting it wander by 3 % "
+                "as a walker's does: its 10 and 20 Hz harmonics then sit at the same phase in every "
+                "10 Hz radar frame and bias the Doppler by a few cm/s");
   cmd->add_option("--gt-rate", args->gt_rate, "ground-truth rate [Hz]")->capture_default_str();
   cmd->add_option("--points", args->points, "LiDAR points per scan (0 = config default 20000)");
   cmd->add_option("--export-scene-ply", args->export_ply, "write the scene geometry as a PLY point cloud");

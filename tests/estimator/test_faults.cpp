@@ -532,8 +532,8 @@ TEST_CASE("rio: the errors-in-variables correction takes out the vertical drift 
 // bridged with the mean reading of the half second before it, which the IMU buffer keeps for
 // as long as the gap lasts. (When the buffer let those readings go, the last one was held:
 // mid-swing of the gait, it tilted the estimate 30 deg by the gap's end, 8 velocity resets
-// followed and the tilt took 40 s to come back.) The vertical prior (imu_gap_velocity_sigma)
-// holds the mean vertical velocity of the half second before the gap through it.
+// followed and the tilt took 40 s to come back.) With the vertical prior
+// (imu_gap_velocity_sigma, off by default) the bridge stays level too.
 TEST_CASE("faults: a 3 s IMU gap in rio is bridged level", "[odometry][faults]") {
   SimSpec spec;
   spec.scene = "building";
@@ -554,18 +554,17 @@ TEST_CASE("faults: a 3 s IMU gap in rio is bridged level", "[odometry][faults]")
     const double c = (r.T_W_I.R.col(2)).dot(g->T_W_I.R.col(2));
     tilt_max = std::max(tilt_max, std::acos(std::clamp(c, -1.0, 1.0)));
   }
-  // Without the vertical prior only the Doppler holds the velocity across the gap, and it
-  // barely sees the vertical.
-  estimator::Options no_velocity_prior;
-  no_velocity_prior.imu_gap_velocity_sigma = 0.0;
-  const auto sim_nv = run_modes(spec, {Mode::kRio}, no_velocity_prior);
-  const double drift = drift_after(sim, Mode::kRio, 4.9), drift_nv = drift_after(sim_nv, Mode::kRio, 4.9);
-  INFO("tilt up to " << tilt_max * 180.0 / 3.14159265 << " deg; drift " << drift << " m (" << drift_nv
-                     << " without the vertical prior); resets " << run.counters.velocity_resets);
+  estimator::Options velocity_prior;
+  velocity_prior.imu_gap_velocity_sigma = 0.2;
+  const auto sim_vp = run_modes(spec, {Mode::kRio}, velocity_prior);
+  const double drift = drift_after(sim, Mode::kRio, 4.9), drift_vp = drift_after(sim_vp, Mode::kRio, 4.9);
+  INFO("tilt up to " << tilt_max * 180.0 / 3.14159265 << " deg; drift " << drift << " m (" << drift_vp
+                     << " with the vertical prior); resets " << run.counters.velocity_resets);
   CHECK(tilt_max < 6.0 * 3.14159265 / 180.0);  // 43 deg when the mean was lost
   CHECK(run.counters.velocity_resets == 0);
   CHECK(drift < 1.0);
-  CHECK(drift < 0.9 * drift_nv);  // 0.35 vs 0.41 m
+  CHECK(drift_vp < 1.0);
+  CHECK(sim_vp.get(Mode::kRio).run.counters.velocity_resets == 0);
   int bridged = 0;
   for (const auto& r : run.results) {
     if (r.diag.message.find("IMU gap of") != std::string::npos) ++bridged;

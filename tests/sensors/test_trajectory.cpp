@@ -69,3 +69,35 @@ TEST_CASE("the robot stands still at the start and walks at about 1 m/s", "[traj
   for (double t = 5; t < 55; t += 0.002) peak_acc = std::max(peak_acc, traj.state(t).a_W.norm());
   CHECK(peak_acc > 2.0);  // foot impacts and gait
 }
+
+// The radar and LiDAR run at 10 Hz. A gait locked at 2 Hz puts its 10 and 20 Hz harmonics and
+// its footfalls at the same phase in every radar frame, so the frames' mean of the gait's
+// velocity is not its mean (zero): the Doppler then reads a steady velocity the robot does not
+// have. The cadence wanders as a walker's does (TrajectoryOptions::step_hz_variation), and the
+// aliased part averages out.
+TEST_CASE("the gait's cadence wanders, so 10 Hz samples of its velocity average out", "[trajectory]") {
+  Scene scene;
+  std::string err;
+  REQUIRE(load_scene_preset("building", &scene, &err));
+  auto frame_mean = [&](const TrajectoryOptions& o, std::uint64_t seed) {
+    const Trajectory with(scene.path(), 62.0, seed, o), without(scene.path(), 62.0, seed, o.without_gait());
+    Vector3d sum = Vector3d::Zero();
+    int n = 0;
+    for (double t = 0.0223; t < 62.0; t += 0.1)
+      if (t > with.walk_start_s() + 3.0 && t < with.walk_end_s() - 3.0) {
+        sum += with.state(t).v_W - without.state(t).v_W;
+        ++n;
+      }
+    return Vector3d(sum / n);
+  };
+  TrajectoryOptions locked;
+  locked.step_hz_variation = 0.0;
+  double locked_max = 0.0;
+  for (std::uint64_t seed : {1, 2, 3}) {
+    const Vector3d l = frame_mean(locked, seed), c = frame_mean(TrajectoryOptions(), seed);
+    INFO("seed " << seed << ": locked " << l.transpose() << ", with the cadence " << c.transpose() << " m/s");
+    locked_max = std::max(locked_max, l.cwiseAbs().maxCoeff());
+    CHECK(c.cwiseAbs().maxCoeff() < 0.008);  // 0.003-0.006 m/s
+  }
+  CHECK(locked_max > 0.03);  // 0.025-0.073 m/s vertically
+}
