@@ -135,10 +135,11 @@ std::vector<ScanResult> Estimator::finish() {
       parts += (parts.empty() ? "" : ", ") + std::string(buf);
     }
     std::snprintf(buf, sizeof buf, " in %lld of %lld windows", windows, processed);
-    std::string text = "warning: IMU readings far from the motion solved just before them were held: " + parts + buf +
+    std::string text = "warning: IMU readings far from the others around them were held: " + parts + buf +
                        ": spikes or an IMU fault. They were held at the solved motion and bridged like an IMU gap "
-                       "(all of a window's readings of a sensor when over a quarter were off; at start-up, before any "
-                       "motion is solved, from the median of the still period; see the windows' messages)";
+                       "(a reading off its window's median; all of a window's readings of a sensor when over a "
+                       "quarter were off or their median was off the readings before the window; at start-up, "
+                       "before any motion is solved, from the median of the still period; see the windows' messages)";
     // Held in over 1 window in 20: more likely the platform's own motion than glitches.
     if (20 * windows > processed)
       text += ". Held in over 1 window in 20: if that is the platform's own motion (hard impacts, fast turns), "

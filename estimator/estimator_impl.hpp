@@ -384,9 +384,9 @@ struct Estimator::Impl {
   double first_reset_t = 0.0, last_reset_t = 0.0;
   /// Before the window's spline is extended: holds the window's accelerometer (gyro) readings
   /// that lie more than accel_spike_mps2 (gyro_spike_rads) from the window's median reading --
-  /// all of them when over a quarter do, or when that median lies that far from what the
-  /// motion solved up to t_a reads there -- at that solved value (in `imu`), and flags them in
-  /// imu_held: the solve then treats them as an IMU gap's.
+  /// all of them when over a quarter do, or when that median lies that far from the mean
+  /// reading of the span before t_a -- at what the motion solved up to t_a reads there (in
+  /// `imu`), and flags them in imu_held: the solve then treats them as an IMU gap's.
   void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
   /// Adds s's held readings to counters and held_note; false when it held none.
   bool record_held(const SpikeCount& s);

@@ -34,14 +34,15 @@ struct Options {
   /// README). The horizontal stays the Doppler's: a world velocity held through a turn would
   /// be wrong.
   double imu_gap_velocity_sigma = 0.0;
-  /// IMU spikes and faults (glitches, a shock, a scale fault): an accelerometer reading farther
-  /// than accel_spike_mps2 [m/s^2] from the specific force the motion solved up to its window's
-  /// start has there is held at that specific force: the IMU propagation uses it and the solve
-  /// bridges it like an IMU gap (the motion prior above). When over a quarter of a window's
-  /// readings are off, all of them are held (a scale fault leaves some within the threshold).
+  /// IMU spikes and faults (glitches, a shock, a scale fault): an accelerometer reading
+  /// farther than accel_spike_mps2 [m/s^2] from its window's median reading is held at the
+  /// specific force the motion solved up to the window's start has there: the IMU propagation
+  /// uses it and the solve bridges it like an IMU gap (the motion prior above). All of a
+  /// window's readings are held when over a quarter of them are off, or when their median is
+  /// that far from the mean reading of the span before the window (a scale fault or an offset).
   /// Likewise the gyro with gyro_spike_rads [rad/s] (held at the solved rate, weighted like a
-  /// gap's). The simulated gait's footfalls stay within 44 m/s^2 and 1.4 rad/s of it; the
-  /// real handheld recording within 9 m/s^2 and 1.2 rad/s. 0 = never.
+  /// gap's). The simulated gait stays within 34 m/s^2 and 1.2 rad/s of these references, the
+  /// real handheld recording within 9 m/s^2 and 1.1 rad/s. 0 = never.
   double accel_spike_mps2 = 60.0;
   double gyro_spike_rads = 10.0;
 

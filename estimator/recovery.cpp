@@ -43,33 +43,41 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   // A spike is a reading far from the window's median reading, and holds only itself: the
   // gait moves the readings through a window by up to ~70 m/s^2 from what the motion read at
   // its start (a foot impact, the gait's 10-20 Hz), but by half that from their median. The
-  // sensor itself is suspect, and all of its readings in the window are held, when their
-  // median is that far from the solved motion (a fault that offsets or scales the readings, or
-  // spikes in over half of them), or when over a quarter of them are spikes (a scale fault
-  // while the median reads little). The propagation and every later reader see the held values.
-  Vector3d acc_med = f_ref, gyro_med = w_ref;
+  // sensor itself is suspect, and all of its readings in the window are held, when over a
+  // quarter of them are spikes (a scale fault while the median reads little), or when their
+  // median is that far from the mean reading of the span before the window, as long as it (a
+  // fault that scales or offsets the readings, or spikes in over half of them): from window
+  // to window the gait moves that mean by under 10 m/s^2, against up to 30 between the median
+  // and the solved motion at t_a. Held readings take the solved motion's values; the
+  // propagation and every later reader see them, the next window's check too.
+  Vector3d acc_med = f_ref, gyro_med = w_ref, acc_before = f_ref, gyro_before = w_ref;
   if (!median_reading(imu, t_a, t_b, &acc_med, &gyro_med, &screen_scratch)) {
-    acc_med = f_ref;  // too few readings for a median: judged against the reference
+    acc_med = f_ref;  // too few readings for a median: judged against the solved motion
     gyro_med = w_ref;
   }
-  const double acc_off = (acc_med - f_ref).norm(), gyro_off = (gyro_med - w_ref).norm();
-  const SpikeCount s = hold_readings(&imu, t_a, t_b, {acc_med, f_ref, opt.accel_spike_mps2, acc_off > opt.accel_spike_mps2},
-                                     {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads}, true,
-                                     &imu_held);
-  diag->accel_dev_max = std::max(s.accel_dev, acc_off);
-  diag->gyro_dev_max = std::max(s.gyro_dev, gyro_off);
+  if (!mean_reading(imu, t_a - (t_b - t_a), t_a, &acc_before, &gyro_before)) {
+    acc_before = f_ref;  // no readings before (an IMU gap): the solved motion
+    gyro_before = w_ref;
+  }
+  const double acc_off = (acc_med - acc_before).norm(), gyro_off = (gyro_med - gyro_before).norm();
+  SpikeCount s = hold_readings(&imu, t_a, t_b, {acc_med, f_ref, opt.accel_spike_mps2, acc_off > opt.accel_spike_mps2},
+                               {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads}, true, &imu_held);
+  s.accel_dev = std::max(s.accel_dev, acc_off);
+  s.gyro_dev = std::max(s.gyro_dev, gyro_off);
+  diag->accel_dev_max = s.accel_dev;
+  diag->gyro_dev_max = s.gyro_dev;
   diag->accel_held = s.accel;
   diag->gyro_held = s.gyro;
   if (!record_held(s)) return;
   char buf[240];
   std::string text;
   if (s.accel > 0) {
-    std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off the solved motion)",
+    std::snprintf(buf, sizeof buf, "accelerometer held (%d of %d readings, up to %.0f m/s^2 off)",
                   s.accel, s.readings, s.accel_dev);
     text = buf;
   }
   if (s.gyro > 0) {
-    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off the solved motion)", s.gyro,
+    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off)", s.gyro,
                   s.readings, s.gyro_dev);
     text += (text.empty() ? "" : "; ") + std::string(buf);
   }

@@ -162,6 +162,22 @@ bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, do
   return true;
 }
 
+bool mean_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Vector3d* acc_mean,
+                  Vector3d* gyro_mean) {
+  Vector3d acc = Vector3d::Zero(), gyro = Vector3d::Zero();
+  int n = 0;
+  for (const auto& m : imu)
+    if (in_span(m.t, t_from, t_to)) {
+      acc += m.acc;
+      gyro += m.gyro;
+      ++n;
+    }
+  if (n < 3) return false;
+  *acc_mean = acc / n;
+  *gyro_mean = gyro / n;
+  return true;
+}
+
 SpikeCount hold_spikes_about_median(std::deque<sensors::ImuSample>* imu, double t_from, double t_to, double acc_max,
                                     double gyro_max) {
   Vector3d acc_med, gyro_med;

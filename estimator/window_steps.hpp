@@ -80,7 +80,7 @@ inline bool in_span(double t, double t_a, double t_b) { return t >= t_a && t < t
 struct SpikeCount {
   int readings = 0;                        ///< in the span
   int accel = 0, gyro = 0;                 ///< held
-  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distance of any reading from its judge
+  double accel_dev = 0.0, gyro_dev = 0.0;  ///< the largest distance the screen judged
   double accel_t = 0.0, gyro_t = 0.0;      ///< the first held reading's time
 };
 /// Per reading: which of its sensors hold_readings held.
@@ -102,6 +102,9 @@ SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, dou
 /// *scratch: working memory, kept by a caller that screens every window.
 bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to,
                     Eigen::Vector3d* acc_med, Eigen::Vector3d* gyro_med, std::vector<double>* scratch);
+/// Mean of the readings of [t_from, t_to); false with fewer than 3.
+bool mean_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Eigen::Vector3d* acc_mean,
+                  Eigen::Vector3d* gyro_mean);
 /// Spikes about the median: hold_readings judging and holding at median_reading, reading by
 /// reading, before the start-up's statistics (a glitch in the still period would read as
 /// motion and tilt the gravity).

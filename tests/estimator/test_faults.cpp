@@ -384,7 +384,7 @@ TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a g
     CHECK(run.counters.accel_held == 1);
     CHECK(run.counters.gyro_held == 5);
     CHECK(run.counters.velocity_resets == 0);
-    const auto held_notes = notes_starting(run, "warning: IMU readings far from the motion solved just before them");
+    const auto held_notes = notes_starting(run, "warning: IMU readings far from the others around them");
     REQUIRE(held_notes.size() == 1);
     CHECK(held_notes.front().find("accelerometer 1 (from t = 5.00 s") != std::string::npos);
     CHECK(held_notes.front().find("gyro 5 (from t = 7.00 s") != std::string::npos);
@@ -491,14 +491,14 @@ TEST_CASE("faults: a spike threshold below the platform's motion is named in the
   spec.scene = "building";
   spec.duration_s = 8.0;
   estimator::Options low;
-  low.accel_spike_mps2 = 20.0;
+  low.accel_spike_mps2 = 10.0;
   const auto clean = run_modes(spec, {Mode::kFull});
   const auto held = run_modes(spec, {Mode::kFull}, low);
   const auto& run = held.get(Mode::kFull);
   INFO("ATE " << run.metrics.ate_rmse_m << " m held, " << clean.get(Mode::kFull).metrics.ate_rmse_m << " m default");
   CHECK(clean.get(Mode::kFull).run.counters.accel_held == 0);
   CHECK(run.run.counters.accel_held > 50);
-  const auto notes = notes_starting(run.run, "warning: IMU readings far from the motion solved just before them");
+  const auto notes = notes_starting(run.run, "warning: IMU readings far from the others around them");
   REQUIRE(notes.size() == 1);
   CHECK(notes.front().find("Held in over 1 window in 20") != std::string::npos);
   CHECK(run.metrics.ate_rmse_m < 3.0 * clean.get(Mode::kFull).metrics.ate_rmse_m);
