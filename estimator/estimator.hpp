@@ -62,6 +62,8 @@ struct ScanDiagnostics {
   /// it (Options::accel_spike_mps2, gyro_spike_rads).
   double accel_dev_max = 0.0, gyro_dev_max = 0.0;
   int accel_held = 0, gyro_held = 0;
+  /// The spread of the window's gyro readings [rad/s] (Options::gyro_scale_spread_rads).
+  double gyro_spread = 0.0;
   // Stage times [ms], accounted as the paper's runtime table does: `reweight` is the scan
   // normals, the degeneracy diagnosis and alpha/gamma; `optimisation` includes the LiDAR
   // preprocessing (crop, voxel, deskew, residual selection), the scan-to-map association, the

@@ -394,7 +394,10 @@ struct Estimator::Impl {
   /// sensors were held (kAccelHeld | kGyroHeld); empty when none. For the run's note: when the
   /// first readings were held and the largest distance that held any.
   std::vector<std::uint8_t> imu_held;
-  std::vector<double> screen_scratch;  ///< screen_imu's median_reading
+  std::vector<double> screen_scratch;  ///< screen_imu's medians and spreads
+  /// screen_imu: a gyro scale fault seen and not over, and the gyro spread before it began.
+  bool gyro_scale_open = false;
+  double gyro_scale_base = 0.0;
   struct HeldNote {
     double first_accel_t = 0.0, first_gyro_t = 0.0;
     double accel_max = 0.0, gyro_max = 0.0;

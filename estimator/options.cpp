@@ -53,6 +53,8 @@ bool Options::is_valid(std::string* why) const {
   if (!(imu_gap_velocity_sigma >= 0.0)) return fail(why, "imu_gap_velocity_sigma", "must be >= 0 m/s (0: off)");
   if (!(accel_spike_mps2 >= 0.0)) return fail(why, "accel_spike_mps2", "must be >= 0 m/s^2 (0: never)");
   if (!(gyro_spike_rads >= 0.0)) return fail(why, "gyro_spike_rads", "must be >= 0 rad/s (0: never)");
+  if (!(gyro_scale_spread_rads >= 0.0))
+    return fail(why, "gyro_scale_spread_rads", "must be >= 0 rad/s (0: never)");
   TRAIL_REQUIRE_POSITIVE(gyro_bias_prior_sigma)
   TRAIL_REQUIRE_POSITIVE(gyro_bias_still_sigma_min)
   TRAIL_REQUIRE_POSITIVE(accel_bias_prior_sigma)

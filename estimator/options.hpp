@@ -45,6 +45,13 @@ struct Options {
   /// real handheld recording within 9 m/s^2 and 1.1 rad/s. 0 = never.
   double accel_spike_mps2 = 60.0;
   double gyro_spike_rads = 10.0;
+  /// A gyro scale fault at walking rates (x10 of the gait's ~0.2 rad/s) stays within
+  /// gyro_spike_rads of the median: a window's gyro readings spreading more than
+  /// gyro_scale_spread_rads [rad/s] (the norm of their per-axis median absolute deviation)
+  /// and over 4x as far as over the 0.5 s before the window are all held, like a scale
+  /// fault of the accelerometer. The simulated gait spreads up to 0.49 rad/s (x10: 1.1-4.7),
+  /// the real handheld recording up to 0.37. 0 = never.
+  double gyro_scale_spread_rads = 1.0;
 
   // --- nominal weights (sigmas) -----------------------------------------------------
   // IMU densities come from the calibration; these are the model-error floors that a

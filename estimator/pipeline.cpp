@@ -183,7 +183,7 @@ bool write_diagnostics_csv(const std::string& path, const std::vector<ScanResult
        "radar_dropped_late,radar_ransac,lidar_points,lidar_dropped_overlap,alpha_min,"
        "alpha_mean,alpha_max,prior_pos_info_trace,plane_matches,association_rounds,iterations,final_cost,"
        "ri_init_ms,reweight_ms,optimisation_ms,mapping_ms,total_ms,preprocess_ms,association_ms,"
-       "joint_solve_ms,marginalisation_ms,accel_dev_max,accel_held,gyro_dev_max,gyro_held,"
+       "joint_solve_ms,marginalisation_ms,accel_dev_max,accel_held,gyro_dev_max,gyro_held,gyro_spread,"
        "px,py,pz,vx,vy,vz,bgx,bgy,bgz,bax,bay,baz,message\n";
   f << std::setprecision(9);
   for (const auto& r : results) {
@@ -203,7 +203,8 @@ bool write_diagnostics_csv(const std::string& path, const std::vector<ScanResult
       << d.association_rounds << ',' << d.iterations << ',' << d.final_cost << ',' << d.ms_ri_init << ',' << d.ms_reweight
       << ',' << d.ms_optimisation << ',' << d.ms_mapping << ',' << d.ms_total << ',' << d.ms_preprocess << ','
       << d.ms_association << ',' << d.ms_joint_solve << ',' << d.ms_marginalisation << ','
-      << d.accel_dev_max << ',' << d.accel_held << ',' << d.gyro_dev_max << ',' << d.gyro_held << ','
+      << d.accel_dev_max << ',' << d.accel_held << ',' << d.gyro_dev_max << ',' << d.gyro_held << ',' << d.gyro_spread
+      << ','
       << r.T_W_I.t.x() << ',' << r.T_W_I.t.y() << ',' << r.T_W_I.t.z() << ',' << r.v_W.x() << ','
       << r.v_W.y() << ',' << r.v_W.z() << ',' << r.b_g.x() << ',' << r.b_g.y() << ','
       << r.b_g.z() << ',' << r.b_a.x() << ',' << r.b_a.y() << ',' << r.b_a.z() << ",\"" << msg

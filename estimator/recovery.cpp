@@ -60,8 +60,26 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
     gyro_before = w_ref;
   }
   const double acc_off = (acc_med - acc_before).norm(), gyro_off = (gyro_med - gyro_before).norm();
+  // A gyro scale fault at walking rates keeps the readings near their median; it shows as a
+  // spread some times that of the readings before (Options::gyro_scale_spread_rads). Once
+  // seen, the fault lasts while the spread stays over kScaleSpreadHold times the spread from
+  // before it (the held readings before a window would not tell a lasting fault from motion).
+  bool gyro_scaled = false;
+  if (opt.gyro_scale_spread_rads > 0.0 && opt.gyro_spike_rads > 0.0) {
+    const double spread = gyro_spread(imu, t_a, t_b, &screen_scratch);
+    if (gyro_scale_open) {
+      gyro_scaled = spread > kScaleSpreadHold * gyro_scale_base;
+    } else {
+      const double before = gyro_spread(imu, t_a - kGapMeanSpan_s, t_a, &screen_scratch);
+      gyro_scaled = spread > opt.gyro_scale_spread_rads && before >= 0.0 && spread > kScaleSpreadRatio * before;
+      if (gyro_scaled) gyro_scale_base = before;
+    }
+    gyro_scale_open = gyro_scaled;
+    diag->gyro_spread = std::max(spread, 0.0);
+  }
   SpikeCount s = hold_readings(&imu, t_a, t_b, {acc_med, f_ref, opt.accel_spike_mps2, acc_off > opt.accel_spike_mps2},
-                               {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads}, true, &imu_held);
+                               {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads || gyro_scaled},
+                               true, &imu_held);
   s.accel_dev = std::max(s.accel_dev, acc_off);
   s.gyro_dev = std::max(s.gyro_dev, gyro_off);
   diag->accel_dev_max = s.accel_dev;
@@ -77,8 +95,12 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
     text = buf;
   }
   if (s.gyro > 0) {
-    std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off)", s.gyro,
-                  s.readings, s.gyro_dev);
+    if (gyro_scaled)
+      std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, spread %.2f rad/s: a scale fault?)", s.gyro,
+                    s.readings, diag->gyro_spread);
+    else
+      std::snprintf(buf, sizeof buf, "gyro held (%d of %d readings, up to %.1f rad/s off)", s.gyro, s.readings,
+                    s.gyro_dev);
     text += (text.empty() ? "" : "; ") + std::string(buf);
   }
   prepend_message(&diag->message, text);

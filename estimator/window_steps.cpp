@@ -162,6 +162,23 @@ bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, do
   return true;
 }
 
+double gyro_spread(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to,
+                   std::vector<double>* scratch) {
+  std::vector<double>& c = *scratch;
+  double sum2 = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    c.clear();
+    for (const auto& m : imu)
+      if (in_span(m.t, t_from, t_to)) c.push_back(m.gyro(a));
+    if (c.size() < 3) return -1.0;
+    const double med = upper_median_in_place(&c);
+    for (double& x : c) x = std::abs(x - med);
+    const double mad = upper_median_in_place(&c);
+    sum2 += mad * mad;
+  }
+  return std::sqrt(sum2);
+}
+
 bool mean_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Vector3d* acc_mean,
                   Vector3d* gyro_mean) {
   Vector3d acc = Vector3d::Zero(), gyro = Vector3d::Zero();

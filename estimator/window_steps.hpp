@@ -102,6 +102,10 @@ SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, dou
 /// *scratch: working memory, kept by a caller that screens every window.
 bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to,
                     Eigen::Vector3d* acc_med, Eigen::Vector3d* gyro_med, std::vector<double>* scratch);
+/// The spread of the gyro readings of [t_from, t_to): the norm of the per-axis median
+/// absolute deviation about the per-axis median [rad/s]; -1 with fewer than 3 readings.
+double gyro_spread(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to,
+                   std::vector<double>* scratch);
 /// Mean of the readings of [t_from, t_to); false with fewer than 3.
 bool mean_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Eigen::Vector3d* acc_mean,
                   Eigen::Vector3d* gyro_mean);
@@ -143,6 +147,12 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
 /// [s] the span before an IMU gap whose mean reading bridges it (propagate_imu, and the gap's
 /// motion prior on the rate).
 constexpr double kGapMeanSpan_s = 0.5;
+/// A gyro scale fault (Options::gyro_scale_spread_rads): the window's spread over this many
+/// times that of the kGapMeanSpan_s before it (the gait's: up to 7x at the start of walking,
+/// 2x otherwise, p99).
+constexpr double kScaleSpreadRatio = 4.0;
+/// ... and it lasts while the spread stays over this many times the spread before it began.
+constexpr double kScaleSpreadHold = 2.0;
 /// An accelerometer bridge holds the vertical velocity to its mean before the bridge
 /// (imu_gap_velocity_sigma) from this long after it began on: over a short bridge the motion
 /// prior's held velocity is the closer guess (the gait's velocity swings about its mean within

@@ -34,6 +34,8 @@ CASES = [
     ("5 gyro readings of 30 rad/s per axis, building", "building", 20, "gyro", 8.0, 5, 30.0, "drift"),
     ("accelerometer x10, 8-9 s, building", "building", 20, "scale", 8.0, 9.0, 10.0, "drift"),
     ("accelerometer x10, 8-9 s, tunnel", "tunnel", 20, "scale", 8.0, 9.0, 10.0, "drift"),
+    ("gyro x10, 8-9 s, building", "building", 20, "gscale", 8.0, 9.0, 10.0, "drift"),
+    ("gyro x10, 8-9 s, tunnel", "tunnel", 20, "gscale", 8.0, 9.0, 10.0, "drift"),
     ("accelerometer x10 from 8 s to the end (54 s), tunnel, at the end", "tunnel", 62, "scale", 8.0, 1e9, 10.0, "end"),
     ("1 accelerometer reading of 3000 m/s^2 in the still period (0.5 s), building, ATE", "building", 20, "acc", 0.5,
      1, 3000.0, "ate"),
@@ -50,6 +52,8 @@ def tamper(src, dst, kind, t0, arg, value):
             continue
         if kind == "scale" and t0 <= t < arg:
             v = v[:4] + ["%.9g" % (value * float(x)) for x in v[4:7]]
+        elif kind == "gscale" and t0 <= t < arg:
+            v = v[:1] + ["%.9g" % (value * float(x)) for x in v[1:4]] + v[4:]
         elif kind in ("acc", "gyro") and t >= t0 and hit < arg:
             hit += 1
             cols = range(4, 7) if kind == "acc" else range(1, 4)

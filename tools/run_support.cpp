@@ -49,7 +49,7 @@ bool load_options_node(const std::string& path, const YAML::Node& root, estimato
   TRAIL_D(knot_dt_s) TRAIL_D(rio_window_s) TRAIL_D(gap_warn_s) TRAIL_D(imu_gap_s) TRAIL_D(imu_gap_accel_sigma)
   TRAIL_D(imu_gap_gyro_sigma) TRAIL_D(imu_gap_velocity_sigma) TRAIL_D(gyro_model_sigma) TRAIL_D(accel_model_sigma)
   TRAIL_D(doppler_sigma) TRAIL_D(doppler_frame_sigma_mps) TRAIL_D(lidar_sigma) TRAIL_D(radar_weight_scale)
-  TRAIL_D(doppler_cauchy_scale) TRAIL_D(doppler_los_sigma_el_rad) TRAIL_D(doppler_los_sigma_az_rad) TRAIL_D(lidar_huber_scale) TRAIL_D(accel_spike_mps2) TRAIL_D(gyro_spike_rads) TRAIL_D(gyro_bias_prior_sigma)
+  TRAIL_D(doppler_cauchy_scale) TRAIL_D(doppler_los_sigma_el_rad) TRAIL_D(doppler_los_sigma_az_rad) TRAIL_D(lidar_huber_scale) TRAIL_D(accel_spike_mps2) TRAIL_D(gyro_spike_rads) TRAIL_D(gyro_scale_spread_rads) TRAIL_D(gyro_bias_prior_sigma)
   TRAIL_D(gyro_bias_still_sigma_min)
   TRAIL_D(accel_bias_prior_sigma) TRAIL_D(anchor_sigma) TRAIL_D(new_cp_sigma_pos_m)
   TRAIL_D(new_cp_sigma_rot_rad) TRAIL_B(marginalize_doppler_nominal)

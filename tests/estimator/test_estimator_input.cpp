@@ -41,6 +41,10 @@ TEST_CASE("estimator: invalid options are rejected at construction with the fiel
   spike = {};
   spike.accel_spike_mps2 = spike.gyro_spike_rads = 0.0;
   CHECK(spike.is_valid(&why));
+  spike = {};
+  spike.gyro_scale_spread_rads = -1.0;
+  CHECK_FALSE(spike.is_valid(&why));
+  CHECK(why.find("gyro_scale_spread_rads") != std::string::npos);
   // The accelerometer bridge's vertical velocity prior: 0 (off) or a positive sigma.
   estimator::Options bridge;
   bridge.imu_gap_velocity_sigma = -0.1;

@@ -32,6 +32,11 @@ void scale_accel(estimator::InputChunk& in, double t0, double t1, double k) {
     if (s.t >= t0 && s.t < t1) s.acc *= k;
 }
 
+void scale_gyro(estimator::InputChunk& in, double t0, double t1, double k) {
+  for (auto& s : in.imu)
+    if (s.t >= t0 && s.t < t1) s.gyro *= k;
+}
+
 /// The IMU spike screen off (Options::accel_spike_mps2, gyro_spike_rads): it holds the x10
 /// faults below, so the tests of what comes after a fault it misses (the divergence watch,
 /// the velocity reset) run without it.
@@ -412,6 +417,7 @@ TEST_CASE("faults: IMU spikes are held at the solved motion and bridged like a g
     for (const auto& r : clean.get(m).run.results) {
       CHECK(r.diag.accel_dev_max < 0.8 * estimator::Options{}.accel_spike_mps2);
       CHECK(r.diag.gyro_dev_max < 0.3 * estimator::Options{}.gyro_spike_rads);
+      CHECK(r.diag.gyro_spread < 0.6 * estimator::Options{}.gyro_scale_spread_rads);
     }
   }
 }
@@ -434,6 +440,45 @@ TEST_CASE("faults: a 1 s accelerometer fault in lio is held and the LiDAR carrie
   CHECK(run.counters.accel_held >= 150);  // the second's 200 readings, less its first window's
   CHECK(run.counters.gyro_held == 0);
   for (const auto& r : run.results) CHECK_FALSE(r.diag.status == "failed");
+}
+
+// A gyro scale fault at walking rates (x10 of ~0.2 rad/s for one second) stays within
+// gyro_spike_rads of the window's median; its spread gives it away, and the LiDAR carries the
+// rotation while the gyro is held (in the tunnel: unheld, the LiDAR cannot take back the
+// turn the fault put in along its weak axis).
+TEST_CASE("faults: a 1 s gyro scale fault in lio is held by its spread", "[odometry][faults]") {
+  SimSpec spec;
+  spec.scene = "tunnel";
+  spec.seed = 1;
+  spec.duration_s = 20.0;
+  SimSpec clean_spec = spec;
+  spec.tamper = [](estimator::InputChunk& in, std::int64_t) { scale_gyro(in, 8.0, 9.0, 10.0); };
+  estimator::Options no_spread;
+  no_spread.gyro_scale_spread_rads = 0.0;
+  const auto clean = run_modes(clean_spec, {Mode::kLio});
+  const auto screened = run_modes(spec, {Mode::kLio});
+  const auto without = run_modes(spec, {Mode::kLio}, no_spread);
+  auto drift = [](const testing::SimResult& sim) { return drift_after(sim, Mode::kLio, 7.9); };
+  const auto& run = screened.get(Mode::kLio).run;
+  // Unheld, what the fault costs depends on the gait it scales (this run: 0.06 m; the same
+  // fault on `simulate --scene tunnel --seed 1` data: 8.1 m by the end, README).
+  INFO("drift " << drift(screened) << " m screened, " << drift(without) << " m without the spread check, "
+                << drift(clean) << " m clean; held " << run.counters.gyro_held << " ("
+                << without.get(Mode::kLio).run.counters.gyro_held << ")");
+  CHECK(drift(screened) < drift(clean) + 0.05);
+  CHECK(run.counters.gyro_held >= 190);  // the second's 200 readings
+  CHECK(run.counters.accel_held == 0);
+  CHECK(without.get(Mode::kLio).run.counters.gyro_held == 0);
+  int scale_windows = 0;
+  for (const auto& r : run.results) {
+    if (r.diag.message.find("a scale fault?") != std::string::npos) {
+      ++scale_windows;
+      CHECK(r.t > 8.0);
+      CHECK(r.t < 9.2);
+    }
+    CHECK_FALSE(r.diag.status == "failed");
+  }
+  CHECK(scale_windows >= 9);
 }
 
 // A flaky bus: one corrupted accelerometer reading in every 0.1 s chunk for 5 s. Each is held
