@@ -388,6 +388,9 @@ struct Estimator::Impl {
   /// reading of the span before t_a -- at what the motion solved up to t_a reads there (in
   /// `imu`), and flags them in imu_held: the solve then treats them as an IMU gap's.
   void screen_imu(double t_a, double t_b, ScanDiagnostics* diag);
+  /// screen_imu's gyro scale check (Options::gyro_scale_spread_rads): whether the window's gyro
+  /// readings are to be held whole; records their spread in diag.
+  bool gyro_scale_fault(double t_a, double t_b, ScanDiagnostics* diag);
   /// Adds s's held readings to counters and held_note; false when it held none.
   bool record_held(const SpikeCount& s);
   /// screen_imu: per reading of the window (in the order of ImuWindow::samples), which of its

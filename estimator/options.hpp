@@ -50,7 +50,7 @@ struct Options {
   /// gyro_scale_spread_rads [rad/s] (the norm of their per-axis median absolute deviation)
   /// and over 4x as far as over the 0.5 s before the window are all held, like a scale
   /// fault of the accelerometer. The simulated gait spreads up to 0.49 rad/s (x10: 1.1-4.7),
-  /// the real handheld recording up to 0.37. 0 = never.
+  /// the real handheld recording up to 0.37. 0 = never (and with gyro_spike_rads 0).
   double gyro_scale_spread_rads = 1.0;
 
   // --- nominal weights (sigmas) -----------------------------------------------------

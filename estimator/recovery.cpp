@@ -35,6 +35,24 @@ bool Estimator::Impl::record_held(const SpikeCount& s) {
   return true;
 }
 
+// A gyro scale fault at walking rates keeps the readings near their median; it shows as a
+// spread some times that of the readings before (Options::gyro_scale_spread_rads). Once seen,
+// the fault lasts while the spread stays over kScaleSpreadHold times the spread from before it
+// (the readings held before a window would not tell a lasting fault from motion).
+bool Estimator::Impl::gyro_scale_fault(double t_a, double t_b, ScanDiagnostics* diag) {
+  if (!(opt.gyro_scale_spread_rads > 0.0 && opt.gyro_spike_rads > 0.0)) return false;
+  const double spread = gyro_spread(imu, t_a, t_b, &screen_scratch);
+  diag->gyro_spread = std::max(spread, 0.0);
+  if (gyro_scale_open) {
+    gyro_scale_open = spread > kScaleSpreadHold * gyro_scale_base;
+  } else {
+    const double before = gyro_spread(imu, t_a - kGapMeanSpan_s, t_a, &screen_scratch);
+    gyro_scale_open = spread > opt.gyro_scale_spread_rads && before >= 0.0 && spread > kScaleSpreadRatio * before;
+    if (gyro_scale_open) gyro_scale_base = before;
+  }
+  return gyro_scale_open;
+}
+
 void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) {
   // What the solved motion reads at t_a, in the IMU frame: specific force and rate (biases in).
   const Matrix3d R_a = traj->rot.rotation(t_a);
@@ -50,7 +68,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
   // to window the gait moves that mean by under 10 m/s^2, against up to 30 between the median
   // and the solved motion at t_a. Held readings take the solved motion's values; the
   // propagation and every later reader see them, the next window's check too.
-  Vector3d acc_med = f_ref, gyro_med = w_ref, acc_before = f_ref, gyro_before = w_ref;
+  Vector3d acc_med, gyro_med, acc_before, gyro_before;
   if (!median_reading(imu, t_a, t_b, &acc_med, &gyro_med, &screen_scratch)) {
     acc_med = f_ref;  // too few readings for a median: judged against the solved motion
     gyro_med = w_ref;
@@ -60,23 +78,7 @@ void Estimator::Impl::screen_imu(double t_a, double t_b, ScanDiagnostics* diag) 
     gyro_before = w_ref;
   }
   const double acc_off = (acc_med - acc_before).norm(), gyro_off = (gyro_med - gyro_before).norm();
-  // A gyro scale fault at walking rates keeps the readings near their median; it shows as a
-  // spread some times that of the readings before (Options::gyro_scale_spread_rads). Once
-  // seen, the fault lasts while the spread stays over kScaleSpreadHold times the spread from
-  // before it (the held readings before a window would not tell a lasting fault from motion).
-  bool gyro_scaled = false;
-  if (opt.gyro_scale_spread_rads > 0.0 && opt.gyro_spike_rads > 0.0) {
-    const double spread = gyro_spread(imu, t_a, t_b, &screen_scratch);
-    if (gyro_scale_open) {
-      gyro_scaled = spread > kScaleSpreadHold * gyro_scale_base;
-    } else {
-      const double before = gyro_spread(imu, t_a - kGapMeanSpan_s, t_a, &screen_scratch);
-      gyro_scaled = spread > opt.gyro_scale_spread_rads && before >= 0.0 && spread > kScaleSpreadRatio * before;
-      if (gyro_scaled) gyro_scale_base = before;
-    }
-    gyro_scale_open = gyro_scaled;
-    diag->gyro_spread = std::max(spread, 0.0);
-  }
+  const bool gyro_scaled = gyro_scale_fault(t_a, t_b, diag);
   SpikeCount s = hold_readings(&imu, t_a, t_b, {acc_med, f_ref, opt.accel_spike_mps2, acc_off > opt.accel_spike_mps2},
                                {gyro_med, w_ref, opt.gyro_spike_rads, gyro_off > opt.gyro_spike_rads || gyro_scaled},
                                true, &imu_held);
