@@ -168,8 +168,13 @@ struct Estimator::Impl {
   /// velocity: a wrong extrinsic rotation turns one against the other.
   std::vector<double> sign_angle;
   /// A median angle between these is noted as a wrong radar rotation [rad] (beyond the
-  /// second, a flipped sign); beyond the third the sign votes and the scale are void.
+  /// second, a flipped sign); beyond the third the sign votes and the scale are void. The
+  /// first in the modes that use the LiDAR, whose map the estimated velocity follows; in `rio`
+  /// it is the Doppler's own fit through the spline, which follows the gait less closely.
+  /// Right rotations (six scenes x seeds 1-3 and each with --miscal): full 2.7-7.6 deg, lio
+  /// 2.9-8.2, rio 5.1-11.8.
   static constexpr double kRadarAngleWarn = 10.0 * M_PI / 180.0;
+  static constexpr double kRadarAngleWarnRio = 15.0 * M_PI / 180.0;
   static constexpr double kRadarFlipAngle = 150.0 * M_PI / 180.0;
   static constexpr double kRadarVotesVoidAngle = 45.0 * M_PI / 180.0;
   void check_doppler_sign(const sensors::RadarFrame& f, const Vector3d& v_spline_R);
