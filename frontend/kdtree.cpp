@@ -80,7 +80,11 @@ struct GridKnn3f::Impl {
   std::vector<std::uint8_t> sub_of;
   std::vector<std::uint64_t> claimed;
   std::vector<std::size_t> samples;
-  double cell = 1.0, inv = 1.0;
+  double radius = 1.0, cell = 1.0, inv = 1.0;  // cell: radius or twice it (rebuild)
+  /// Points per occupied wide cell at the last rebuild (the layout's choice; 0 at first).
+  double wide_occupancy = 0.0;
+  static constexpr double kMaxWideOccupancy = 16.0;
+  static constexpr double kWideOverNarrow = 2.5;  // measured 1.9-3.1 on the six scenes
   float max_d2 = 1.0f;
 
   /// The slot of cell c in `table`, or -1 outside the bounding box (dense mode).
@@ -107,10 +111,23 @@ GridKnn3f::~GridKnn3f() = default;
 
 void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m, int subcells) {
   Impl& I = *impl_;
-  const int r = std::clamp(subcells, 0, 4);
-  I.cell = max_dist_m > 0.0 ? max_dist_m : 1.0;
+  const int r_asked = std::clamp(subcells, 0, 4);
+  I.radius = max_dist_m > 0.0 ? max_dist_m : 1.0;
+  // Cells twice the radius where the sub-cell mask allows (r <= 2, split 2r per axis): the
+  // 2 x 2 x 2 block of cells nearest a query then holds every point within the radius, and
+  // no query visits more than those 8 cells. Otherwise cells of the radius, and up to 27 per
+  // query. Wide cells pay where points are sparse (fewer lookups) and cost where they are
+  // dense (more distances): they are used unless the last rebuild found over
+  // kMaxWideOccupancy points per occupied wide cell (estimated as kWideOverNarrow times the
+  // narrow cells' occupancy after a narrow rebuild). Measured (the estimator's 2500 support
+  // points, normals time): wide occupancy 3.9 (open_field) -22 %, 4.6 (park) -15 %, 12.2
+  // (building) -7 %, 11.0 (tunnel) -3 %, 33.5 (corridor_loop) +22 %. Either layout gives the
+  // same neighbours.
+  const bool wide = r_asked <= 2 && I.wide_occupancy <= Impl::kMaxWideOccupancy;
+  const int r = wide ? 2 * r_asked : r_asked;
+  I.cell = wide ? 2.0 * I.radius : I.radius;
   I.inv = 1.0 / I.cell;
-  I.max_d2 = static_cast<float>(I.cell * I.cell);
+  I.max_d2 = static_cast<float>(I.radius * I.radius);
   I.in_order = points;
   const std::size_t n = points.size();
   for (std::uint32_t s : I.table_used) I.table[s] = Impl::kNone;
@@ -195,6 +212,8 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   }
   I.start.push_back(acc);
   I.start.push_back(acc);  // cell start.size() - 2: the empty cell
+  const double occupancy = n > 0 ? double(n) / double(I.start.size() - 2) : 0.0;
+  I.wide_occupancy = wide ? occupancy : Impl::kWideOverNarrow * occupancy;
   I.pts.resize(n);
   I.original.resize(n);
   I.next.assign(I.start.begin(), I.start.end() - 2);  // next free slot per cell
@@ -293,7 +312,11 @@ std::size_t GridKnn3f::knn(const Eigen::Vector3f& query, std::size_t k, std::vec
   const float final_d2 = static_cast<float>(bound * bound * (1.0 - 1e-5));
   std::size_t inside = 0;
   for (std::size_t q = 0; q < n; ++q) inside += cd[q] < final_d2 ? 1 : 0;
-  if (inside < k) {
+  // With cells twice the radius the block reaches at least the radius on every side (bound
+  // >= half a cell): nothing within it lies outside, found or not (bar a query within
+  // rounding of a cell's middle plane, which takes stage 2).
+  const bool block_holds_radius = bound >= I.radius * (1.0 + 1e-6);
+  if (inside < k && !block_holds_radius) {
     // The other 19 cells: per axis the offset 0, the near side or the far side (-near), at
     // least one far. A cell whose box lies beyond the current threshold holds no point the
     // search keeps (the threshold only falls): skipped without a lookup. Per axis and choice

@@ -45,10 +45,12 @@ class GridKnn3f {
   GridKnn3f(const GridKnn3f&) = delete;
   GridKnn3f& operator=(const GridKnn3f&) = delete;
 
-  /// Indexes `points` (copied; all finite); max_dist_m > 0 is the search radius and the
-  /// cell edge. With subcells r in [1, 4] it also takes a voxel subsample (voxel edge
-  /// max_dist_m / r): each cell split into r x r x r, the lowest-index point of every
-  /// occupied sub-cell (subcellSamples) -- no hashing beyond the cell lookup.
+  /// Indexes `points` (copied; all finite); max_dist_m > 0 is the search radius, and the
+  /// cell edge twice that, or once that with subcells 3 or 4 or when the last rebuild's points
+  /// were dense (a choice of speed only: the neighbours are the same). With subcells r in [1, 4] it also
+  /// takes a voxel subsample (voxel edge max_dist_m / r): the lowest-index point of every
+  /// occupied voxel (subcellSamples), each cell split into its voxels -- no hashing beyond
+  /// the cell lookup.
   void rebuild(const std::vector<Eigen::Vector3f>& points, double max_dist_m, int subcells = 0);
   const std::vector<Eigen::Vector3f>& points() const;
   /// The last rebuild's sub-cell samples: indices into points(), ascending (empty when it

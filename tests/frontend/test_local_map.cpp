@@ -55,8 +55,10 @@ TEST_CASE("GridKnn3f: exact kNN within its radius, the kd-tree's answer, after r
   // fall in each query's cells (the candidate buffer is cut while scanning); and two
   // clusters 400 m apart along every axis (a cell box too wide for the dense table: the
   // hash index serves); and a lattice of duplicated points (equal distances everywhere: the
-  // lower index wins) queried also from just outside its box.
-  for (int round = 0; round < 6; ++round) {
+  // lower index wins) queried also from just outside its box. The grid's cells are twice the
+  // radius unless the last rebuild was dense: rounds 0, 3, 5 and the second 4 run on wide
+  // cells, 1, 2 and the first 4 on cells of the radius (round 4: the hash index on both).
+  for (int round : {0, 1, 2, 3, 4, 5, 2, 4}) {
     const float half = round == 0 ? 3.0f : round == 1 ? 2.0f : round == 2 ? 6.0f : round == 3 ? 0.5f : 3.0f;
     std::uniform_real_distribution<float> U(-half, half);
     std::vector<Eigen::Vector3f> pts(round == 2 ? 500 : round == 3 ? 3000 : 2500);
