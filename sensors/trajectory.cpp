@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>  // EXPERIMENT
 
 #include "sensors/random.hpp"
 
@@ -45,7 +44,6 @@ void Trajectory::smoothstep(double x, double* s, double* ds, double* dds) {
 Trajectory::Trajectory(const PathSpec& path, double duration_s, std::uint64_t seed,
                        const TrajectoryOptions& options)
     : opt_(options), seed_(seed), duration_(duration_s) {
-  if (const char* e = std::getenv("TRAIL_CADENCE")) opt_.step_hz_variation = std::atof(e);  // EXPERIMENT
   // --- Smoothed loop: Fourier series of the polygon parameterised by arc length.
   const auto& w = path.waypoints;
   std::vector<double> cum(w.size() + 1, 0.0);
