@@ -81,9 +81,10 @@ struct GridKnn3f::Impl {
   std::vector<std::uint64_t> claimed;
   std::vector<std::size_t> samples;
   double radius = 1.0, cell = 1.0, inv = 1.0;  // cell: radius or twice it (rebuild)
-  /// Points per occupied wide cell at the last rebuild (the layout's choice; 0 at first).
-  double wide_occupancy = 0.0;
+  /// Points per occupied wide cell at the last rebuild (the layout's choice; -1: none yet).
+  double wide_occupancy = -1.0;
   static constexpr double kMaxWideOccupancy = 16.0;
+  static constexpr std::size_t kMaxWideFirstPoints = 4000;
   static constexpr double kWideOverNarrow = 2.5;  // measured 1.9-3.1 on the six scenes
   float max_d2 = 1.0f;
 
@@ -123,7 +124,11 @@ void GridKnn3f::rebuild(const std::vector<Eigen::Vector3f>& points, double max_d
   // points, normals time): wide occupancy 3.9 (open_field) -22 %, 4.6 (park) -15 %, 12.2
   // (building) -7 %, 11.0 (tunnel) -3 %, 33.5 (corridor_loop) +22 %. Either layout gives the
   // same neighbours.
-  const bool wide = r_asked <= 2 && I.wide_occupancy <= Impl::kMaxWideOccupancy;
+  // With no rebuild before, the point count stands in: the scans' extent varies less than
+  // their density (8000 support points of a 20k scan: +50 % on wide cells; 2500: -3 to -22 %).
+  const bool sparse = I.wide_occupancy >= 0.0 ? I.wide_occupancy <= Impl::kMaxWideOccupancy
+                                              : points.size() <= Impl::kMaxWideFirstPoints;
+  const bool wide = r_asked <= 2 && sparse;
   const int r = wide ? 2 * r_asked : r_asked;
   I.cell = wide ? 2.0 * I.radius : I.radius;
   I.inv = 1.0 / I.cell;
