@@ -92,8 +92,9 @@ void Estimator::Impl::conclude_doppler_sign() {
   // The frames' direction first: a radar whose extrinsic rotation is wrong sees the
   // ego-velocity turned. Measured on the six scenes (seeds 1-3 and --miscal) with the right
   // rotation: a median of 2.7-8.2 deg in full and lio, 5.1-11.8 in rio, most of it the
-  // Doppler's elevation noise (errors in variables) and the gait. Turned far from both 0 and 180 deg, the sign votes and the scale
-  // (a projection) mean nothing, and the rotation is what to name.
+  // Doppler's elevation noise (errors in variables) and the gait. Turned far from both 0 and
+  // 180 deg, the sign votes and the scale (a projection) mean nothing, and the rotation is
+  // what to name.
   double turned = 0.0;
   if (sign_angle.size() >= std::size_t(kSignVotes / 2)) turned = upper_median(sign_angle);
   const double warn_at = opt.mode == Mode::kRio ? kRadarAngleWarnRio : kRadarAngleWarn;

@@ -149,13 +149,22 @@ SpikeCount hold_readings(std::deque<sensors::ImuSample>* imu, double t_from, dou
   return out;
 }
 
+namespace {
+/// Component `axis` of the readings of [t_from, t_to) into *out: 0-2 the accelerometer's, 3-5
+/// the gyro's.
+void span_axis(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, int axis,
+               std::vector<double>* out) {
+  out->clear();
+  for (const auto& m : imu)
+    if (in_span(m.t, t_from, t_to)) out->push_back(axis < 3 ? m.acc(axis) : m.gyro(axis - 3));
+}
+}  // namespace
+
 bool median_reading(const std::deque<sensors::ImuSample>& imu, double t_from, double t_to, Vector3d* acc_med,
                     Vector3d* gyro_med, std::vector<double>* scratch) {
   std::vector<double>& c = *scratch;
   for (int a = 0; a < 6; ++a) {
-    c.clear();
-    for (const auto& m : imu)
-      if (in_span(m.t, t_from, t_to)) c.push_back(a < 3 ? m.acc(a) : m.gyro(a - 3));
+    span_axis(imu, t_from, t_to, a, &c);
     if (c.size() < 3) return false;
     (a < 3 ? (*acc_med)(a) : (*gyro_med)(a - 3)) = upper_median_in_place(&c);
   }
@@ -167,9 +176,7 @@ double gyro_spread(const std::deque<sensors::ImuSample>& imu, double t_from, dou
   std::vector<double>& c = *scratch;
   double sum2 = 0.0;
   for (int a = 0; a < 3; ++a) {
-    c.clear();
-    for (const auto& m : imu)
-      if (in_span(m.t, t_from, t_to)) c.push_back(m.gyro(a));
+    span_axis(imu, t_from, t_to, 3 + a, &c);
     if (c.size() < 3) return -1.0;
     const double med = upper_median_in_place(&c);
     for (double& x : c) x = std::abs(x - med);

@@ -121,7 +121,7 @@ Trajectory::Trajectory(const PathSpec& path, double duration_s, std::uint64_t se
 
   // --- Cadence: the step frequency wanders about step_hz by step_hz_variation (RMS), a sum of
   // kCadenceTerms slow sinusoids whose phase integrates into the gait's (their own generator,
-  // so that the locked gait draws the same numbers as before the cadence existed).
+  // so that the locked gait draws the same harmonics as before the cadence existed).
   if (opt_.step_hz_variation > 0.0) {
     constexpr int kCadenceTerms = 3;
     Rng crng(seed ^ 0xcade0ULL);
@@ -219,24 +219,14 @@ double Trajectory::impact_time(std::int64_t k) const {
 void Trajectory::channel(const Channel& ch, double t, double m, double dm, double ddm, double* v,
                          double* dv, double* ddv) const {
   *v = *dv = *ddv = 0.0;
-  if (cadence_.empty()) {
-    for (const auto& h : ch.harmonics) {
-      const double w = 2.0 * kPi * h.freq_hz;
-      const double sn = std::sin(w * t + h.phase), cs = std::cos(w * t + h.phase);
-      *v += h.amp * sn;
-      *dv += h.amp * w * cs;
-      *ddv -= h.amp * w * w * sn;
-    }
-  } else {
-    // Harmonic k of the cadence: angle 2 pi k (step_hz t + m(t)) + phase.
-    for (const auto& h : ch.harmonics) {
-      const double w = 2.0 * kPi * h.freq_hz, k2pi = w / opt_.step_hz;
-      const double th = w * t + k2pi * m + h.phase, dth = w + k2pi * dm, ddth = k2pi * ddm;
-      const double sn = std::sin(th), cs = std::cos(th);
-      *v += h.amp * sn;
-      *dv += h.amp * dth * cs;
-      *ddv += h.amp * (ddth * cs - dth * dth * sn);
-    }
+  // Harmonic k of the cadence: angle 2 pi k (step_hz t + m(t)) + phase (m = 0: locked).
+  for (const auto& h : ch.harmonics) {
+    const double w = 2.0 * kPi * h.freq_hz, k2pi = w / opt_.step_hz;
+    const double th = w * t + k2pi * m + h.phase, dth = w + k2pi * dm, ddth = k2pi * ddm;
+    const double sn = std::sin(th), cs = std::cos(th);
+    *v += h.amp * sn;
+    *dv += h.amp * dth * cs;
+    *ddv += h.amp * (ddth * cs - dth * dth * sn);
   }
   if (ch.impact_amp != 0.0 && t > t_a_ - 1.0) {
     const std::int64_t k0 =
