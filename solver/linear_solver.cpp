@@ -1,5 +1,6 @@
 #include "solver/linear_solver.hpp"
 
+#include "solver/grow.hpp"
 #include "solver/per_dimension.hpp"
 
 #include <cholmod.h>
@@ -34,14 +35,14 @@ void BlockSparseSymmetric::set_pattern(int n, std::vector<std::pair<int, int>>* 
     return a.second != b.second ? a.second < b.second : a.first < b.first;
   });
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  col_start.assign(n + 1, 0);
+  detail::assign_grown(col_start, n + 1, 0);
   row_block.resize(pairs.size());
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     row_block[k] = pairs[k].first;
     ++col_start[pairs[k].second + 1];
   }
   for (int j = 0; j < n; ++j) col_start[j + 1] += col_start[j];
-  values.assign(9 * pairs.size(), 0.0);
+  detail::assign_grown(values, 9 * pairs.size(), 0.0);
 }
 
 Eigen::MatrixXd BlockSparseSymmetric::to_dense() const {

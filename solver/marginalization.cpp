@@ -1,5 +1,7 @@
 #include "solver/marginalization.hpp"
 
+#include "solver/grow.hpp"
+
 #include <optional>
 
 #include <Eigen/Eigenvalues>
@@ -148,7 +150,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
 
-  I.removed.assign(nb, 0);
+  detail::assign_grown(I.removed, nb, 0);
   for (BlockId b : remove)
     if (b >= 0 && b < nb && !problem.is_fixed(b)) I.removed[b] = 1;
 
@@ -159,8 +161,8 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
     if (options.use_all_residuals || touches) I.used.push_back(i);
   }
   // Column index: removed blocks first, then kept (each in BlockId order).
-  I.col.assign(nb, -1);
-  I.kept.assign(nb, 0);
+  detail::assign_grown(I.col, nb, -1);
+  detail::assign_grown(I.kept, nb, 0);
   for (int i : I.used)
     for (BlockId b : problem.residual_blocks(i))
       if (!problem.is_fixed(b) && !I.removed[b]) I.kept[b] = 1;
@@ -253,8 +255,8 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
       Jp = lin->J + lin->J_offset[i];
       W = lin->w[i];
     } else {
-      I.r.assign(dim, 0.0);
-      I.J.assign(static_cast<std::size_t>(dim) * cols, 0.0);
+      detail::assign_grown(I.r, dim, 0.0);
+      detail::assign_grown(I.J, static_cast<std::size_t>(dim) * cols, 0.0);
       if (!problem.residual(i).evaluate(I.r.data(), I.J.data())) {
         ++res.num_failed;
         continue;

@@ -2,6 +2,8 @@
 // assembly chunks and runs, derived from a problem's structure alone.
 #include "solver/program_impl.hpp"
 
+#include "solver/grow.hpp"
+
 #include <algorithm>
 
 namespace trail::solver::detail {
@@ -9,7 +11,7 @@ namespace trail::solver::detail {
 void build_program(const Problem& problem, Program* P) {
   const int nb = static_cast<int>(problem.num_blocks());
   const int nr = static_cast<int>(problem.num_residuals());
-  P->free_index.assign(nb, -1);
+  assign_grown(P->free_index, nb, -1);
   P->free_blocks.clear();
   for (int i = 0; i < nr; ++i)
     for (BlockId b : problem.residual_blocks(i))
@@ -27,10 +29,10 @@ void build_program(const Problem& problem, Program* P) {
   for (int j = 0; j < nf; ++j) cols[j].clear();
   P->r_offset.resize(nr);
   P->J_offset.resize(nr);
-  P->pair_start.assign(nr, 0);
-  P->pair_end.assign(nr, 0);
-  P->grad_start.assign(nr, 0);
-  P->grad_end.assign(nr, 0);
+  assign_grown(P->pair_start, nr, 0);
+  assign_grown(P->pair_end, nr, 0);
+  assign_grown(P->grad_start, nr, 0);
+  assign_grown(P->grad_end, nr, 0);
   P->pairs.clear();
   P->grads.clear();
   int r_size = 0, J_size = 0;
@@ -39,12 +41,12 @@ void build_program(const Problem& problem, Program* P) {
   // first_with maps a block-list hash to the first residual with that hash (linear probing;
   // key collisions of different lists are detected by comparing the lists).
   auto& same_as = P->same_as;
-  same_as.assign(nr, -1);
+  assign_grown(same_as, nr, -1);
   std::size_t table_size = 16;
   while (table_size < 2 * static_cast<std::size_t>(nr)) table_size *= 2;
   const std::size_t mask = table_size - 1;
   auto& first_with = P->first_with;
-  first_with.assign(table_size, {0, -1});
+  assign_grown(first_with, table_size, {0, -1});
   for (int i = 0; i < nr; ++i) {
     const auto& blocks = problem.residual_blocks(i);
     const int dim = problem.residual_dim(i);
@@ -116,7 +118,7 @@ void build_program(const Problem& problem, Program* P) {
   // Runs: consecutive one-dimensional residuals on the same block list inside one chunk
   // (LiDAR points of one spline segment, added in time order). Assembly sums a run's
   // J^T W J densely and scatters it once. run_end[i] is set at the first residual of a run.
-  P->run_end.assign(nr, 0);
+  assign_grown(P->run_end, nr, 0);
   for (int c = 0; c < chunks; ++c) {
     const int e = P->chunk_start[c + 1];
     for (int i = P->chunk_start[c]; i < e;) {

@@ -1,5 +1,6 @@
 #include "solver/solver.hpp"
 
+#include "solver/grow.hpp"
 #include "solver/per_dimension.hpp"
 #include "solver/program_impl.hpp"
 
@@ -234,7 +235,7 @@ struct Solver::Impl {
     parallel(threads, nchunks, [&](int c0, int c1) {
       for (int c = c0; c < c1; ++c) {
         std::vector<double>& buf = chunk_buf[c];
-        buf.assign(nh + 3 * nf, 0.0);
+        detail::assign_grown(buf, nh + 3 * nf, 0.0);
         double* Hc = buf.data();
         double* gc = buf.data() + nh;
         for (int i = P.chunk_start[c]; i < P.chunk_start[c + 1]; ++i) {

@@ -12,6 +12,7 @@
 
 #include <execinfo.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -248,7 +249,10 @@ std::pair<T*, ResidualPtr> make_residual(Problem* P, bool in_arena, Args&&... ar
   return {t, std::move(r)};
 }
 
-void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = false, bool in_arena = false) {
+/// max_planes: only the scenario's first max_planes plane residuals (a window with fewer
+/// LiDAR points).
+void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = false, bool in_arena = false,
+                   std::size_t max_planes = std::size_t(-1)) {
   *x = s.initial;
   BlockId R[kKnots], p[kKnots];
   for (int k = 0; k < kKnots; ++k) {
@@ -266,7 +270,7 @@ void build_problem(const Scenario& s, State* x, Problem* P, bool fix_second = fa
   const double w_plane = 1.0 / (0.01 * 0.01), w_dop = 1.0 / (0.02 * 0.02), w_imu = 1.0 / (0.01 * 0.01);
   std::size_t ip = 0, id = 0, ii = 0;
   for (int seg = 0; seg < kSegments; ++seg) {
-    for (; ip < s.planes.size() && s.plane_seg[ip] == seg; ++ip) {
+    for (; ip < std::min(s.planes.size(), max_planes) && s.plane_seg[ip] == seg; ++ip) {
       auto [r, owner] = make_residual<PlaneResidual>(P, in_arena, s.planes[ip]);
       for (int j = 0; j < 4; ++j) {
         r->R[j] = &x->R[seg + j];
@@ -490,6 +494,29 @@ TEST_CASE("Solves whose size alternates make no heap allocation once both sizes 
     CHECK(small.usable());
     CHECK(big.num_free_dof == small.num_free_dof + 6);
   }
+}
+
+TEST_CASE("A problem growing by a few residuals per solve allocates only when a buffer outgrows its reserve",
+          "[solver][alloc]") {
+  // A window a little bigger than every one before it (more LiDAR points) must not
+  // reallocate every buffer sized by the residual count: they grow geometrically, as
+  // push_back does, so a slow growth allocates on a few solves only.
+  const Scenario s = make_scenario(12);
+  Solver solver(options(1, LinearSolverType::Dense));
+  int allocating = 0;
+  const int solves = 40;
+  for (int k = 0; k < solves; ++k) {
+    State x;
+    Problem P;
+    build_problem(s, &x, &P, false, false, 1200 + 10 * k);
+    SolverResult r;
+    const AllocCount a = count_allocations([&] { r = solver.solve(P); });
+    REQUIRE(r.usable());
+    INFO("solve " << k << ": " << a.mallocs << " allocations");
+    if (k > 0 && a.mallocs > 0) ++allocating;
+  }
+  // 1210 -> 1590 residuals: growth by 1.5x per reallocation leaves one or two per buffer.
+  CHECK(allocating <= 6);
 }
 
 TEST_CASE("Steady-state solve with two threads matches serial; allocations reported", "[solver][alloc]") {
