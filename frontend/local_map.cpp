@@ -1,6 +1,5 @@
 #include "frontend/local_map.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <tbb/parallel_for.h>
 
 #include "frontend/rank_select_impl.hpp"
+#include "frontend/sym3_impl.hpp"
 #include "frontend/voxel_key.hpp"
 
 namespace trail::frontend {
@@ -265,12 +265,12 @@ std::optional<PlaneMatch> LocalMap::associate(const Eigen::Vector3d& x_W,
     const Eigen::Vector3d e = top.p[i]->cast<double>() - c;
     C.noalias() += e * e.transpose();
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-  es.computeDirect(C);
-  const Eigen::Vector3d ev = es.eigenvalues();
+  // Eigenvalues first (no trigonometry), the normal only for a neighbourhood that passes the
+  // planarity checks (sym3_impl.hpp; the same decomposition as the scan normals').
+  const Eigen::Vector3d ev = detail::eigenvaluesSym3(C);
   if (!(ev(2) > 0.0) || ev(1) < options_.min_in_plane_ratio * ev(2)) return std::nullopt;
   if (options_.max_plane_curvature > 0.0 && ev(0) > options_.max_plane_curvature * ev.sum()) return std::nullopt;
-  const Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+  const Eigen::Vector3d n = detail::smallestEigenvectorSym3(C, ev);
   for (std::size_t i = 0; i < top.n; ++i)
     if (std::abs(n.dot(top.p[i]->cast<double>() - c)) > options_.max_plane_dist_m) return std::nullopt;
   if (viewpoint_W && options_.visibility_check) {
