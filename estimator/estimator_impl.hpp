@@ -103,6 +103,12 @@ struct Estimator::Impl {
   double traj_window_t_a = 0.0;  ///< t_a of the window being solved (cache range)
   std::vector<Matrix3d> new_cp_R;
   std::vector<Vector3d> new_cp_p;
+  /// extend_spline's and rebind_prior's working lists, kept across windows.
+  struct ExtendScratch {
+    std::vector<double> times;
+    std::vector<NavState> states;
+    std::vector<double*> prior_data;
+  } extend_scratch;
   /// The window's problems hold it by reference (PriorFactor::add_view_to); the
   /// marginalisation rewrites it in place once it has read the problem.
   solver::PriorFactor prior;
@@ -311,6 +317,8 @@ struct Estimator::Impl {
     std::vector<std::size_t> good_solved;  ///< the plane matches of the last problem solved
     std::vector<Vector3d> x_moved;
     std::vector<std::optional<frontend::PlaneMatch>> reassoc;
+    std::vector<std::pair<double, std::size_t>> time_order;  ///< select_residual_points' sort keys
+    std::vector<PlanePoint> points_sorted;                   ///< and its output, swapped into points
     /// Empties the lists, keeping their memory (the struct lives across windows).
     void clear() {
       possible = false;

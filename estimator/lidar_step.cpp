@@ -42,9 +42,16 @@ void Estimator::Impl::select_residual_points(const std::vector<sensors::LidarPoi
     L->points.push_back({pt.t, pt.p_L.cast<double>()});
   }
   // Time order: the residuals of one spline segment become consecutive, which the solver's
-  // assembly sums as one run.
-  std::stable_sort(L->points.begin(), L->points.end(),
-                   [](const PlanePoint& a, const PlanePoint& b) { return a.t < b.t; });
+  // assembly sums as one run. Sorted on (time, selection index), the order std::stable_sort
+  // gives, without the buffer it allocates on every call.
+  auto& order = L->time_order;
+  order.clear();
+  for (std::size_t i = 0; i < L->points.size(); ++i) order.emplace_back(L->points[i].t, i);
+  std::sort(order.begin(), order.end());
+  auto& sorted = L->points_sorted;
+  sorted.clear();
+  for (const auto& o : order) sorted.push_back(L->points[o.second]);
+  L->points.swap(sorted);
   diag->ms_preprocess += ms_since(t_rs);
 }
 

@@ -123,8 +123,8 @@ solver::SolverResult Estimator::Impl::solve(solver::Problem& P, int iterations,
 
 void Estimator::Impl::rebind_prior() {
   if (prior.empty()) return;
-  std::vector<double*> data;
-  data.reserve(prior_tags.size());
+  std::vector<double*>& data = extend_scratch.prior_data;
+  data.clear();
   for (const auto& tag : prior_tags) {
     switch (tag.kind) {
       case BlockTag::kRot: data.push_back(traj->rot.cp(tag.index).data()); break;
@@ -155,11 +155,12 @@ void Estimator::Impl::extend_spline(double t_a, double t_b) {
       first_free = std::max(first_free, std::size_t(tag.index) + 1);
   std::size_t n_needed = traj->size();
   while (traj->t0() + (double(n_needed) - 3.0) * traj->dt() <= t_b) ++n_needed;
-  std::vector<double> times;
-  times.reserve(n_needed > first_free ? n_needed - first_free : 0);
+  std::vector<double>& times = extend_scratch.times;
+  times.clear();
   for (std::size_t i = first_free; i < n_needed; ++i)
     times.push_back(std::max(t_a, traj->t0() + (double(i) - 1.0) * traj->dt()));
-  const std::vector<NavState> xs = propagate_imu(imu, t_a, x0, bg, ba, g_W, times, opt.imu_gap_s);
+  std::vector<NavState>& xs = extend_scratch.states;
+  propagate_imu(imu, t_a, x0, bg, ba, g_W, times, opt.imu_gap_s, &xs);
   new_cp_lo = first_free;
   new_cp_R.clear();
   new_cp_p.clear();

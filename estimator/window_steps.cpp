@@ -279,6 +279,15 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
                                     const Vector3d& b_a, const Vector3d& g_W,
                                     const std::vector<double>& query_times, double gap_s) {
   std::vector<NavState> out;
+  propagate_imu(imu, t_a, start, b_g, b_a, g_W, query_times, gap_s, &out);
+  return out;
+}
+
+void propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a, const NavState& start,
+                   const Vector3d& b_g, const Vector3d& b_a, const Vector3d& g_W,
+                   const std::vector<double>& query_times, double gap_s, std::vector<NavState>* out_states) {
+  std::vector<NavState>& out = *out_states;
+  out.clear();
   out.reserve(query_times.size());
   NavState x = start;
   double t = t_a;
@@ -319,7 +328,6 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
     step(tq);
     out.push_back(x);
   }
-  return out;
 }
 
 struct WorkerArena::Impl {
@@ -331,12 +339,12 @@ WorkerArena::WorkerArena(int threads)
     : threads_(std::max(1, threads)), impl_(threads_ > 1 ? std::make_unique<Impl>(threads_) : nullptr) {}
 WorkerArena::~WorkerArena() = default;
 
-void WorkerArena::execute(const std::function<void()>& f) {
+void WorkerArena::execute(TaskRef f) {
   if (!impl_) return f();
   impl_->arena.execute(f);
 }
 
-void WorkerArena::run_pair(const std::function<void()>& background, const std::function<void()>& foreground) {
+void WorkerArena::run_pair(TaskRef background, TaskRef foreground) {
   if (!impl_) {
     background();
     foreground();

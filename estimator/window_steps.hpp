@@ -2,11 +2,11 @@
 // Free functions for the steps of a window (internal to trail_estimator).
 #include <cstdint>
 #include <deque>
-#include <functional>
 #include <limits>
 #include <memory>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "estimator/options.hpp"
@@ -143,6 +143,10 @@ std::vector<NavState> propagate_imu(const std::deque<sensors::ImuSample>& imu, d
                                     const Eigen::Vector3d& b_a, const Eigen::Vector3d& g_W,
                                     const std::vector<double>& query_times,
                                     double gap_s = std::numeric_limits<double>::infinity());
+/// The same into *out (cleared first; its memory is reused).
+void propagate_imu(const std::deque<sensors::ImuSample>& imu, double t_a, const NavState& start,
+                   const Eigen::Vector3d& b_g, const Eigen::Vector3d& b_a, const Eigen::Vector3d& g_W,
+                   const std::vector<double>& query_times, double gap_s, std::vector<NavState>* out);
 
 /// [s] the span before an IMU gap whose mean reading bridges it (propagate_imu, and the gap's
 /// motion prior on the rate).
@@ -190,11 +194,23 @@ inline Eigen::Vector3d lidar_point_world(const spline::SplitSpline& traj, double
   return traj.rot.rotation(t) * (T_I_L.R * p_L + T_I_L.t) + traj.pos.position(t);
 }
 
-/// The spline's pose sampled on a regular grid over [t0, t1] and interpolated in between
-/// (translation linearly, rotation to first order along the geodesic of each interval):
-/// transforms thousands of LiDAR points with a few dozen spline evaluations. With a 2 ms step
-/// the interpolation error is ~step^2/8 |a| + (step |omega|)^2 / 2 * |x|, micrometres at
-/// walking speed (tests/estimator/test_window_steps.cpp). Times outside [t0, t1] clamp.
+/// A non-owning reference to a callable taking no arguments: what WorkerArena runs. A
+/// lambda passed as std::function would be copied to the heap when its captures outgrow the
+/// function's small buffer (every window's stages did); this copies two pointers. The
+/// callable must outlive the call it is passed to (a temporary lambda argument does).
+class TaskRef {
+ public:
+  template <class F, class = std::enable_if_t<!std::is_same_v<std::decay_t<F>, TaskRef>>>
+  TaskRef(F&& f)  // NOLINT(google-explicit-constructor): lambdas convert implicitly
+      : obj_(const_cast<void*>(static_cast<const void*>(std::addressof(f)))),
+        call_([](void* o) { (*static_cast<std::remove_reference_t<F>*>(o))(); }) {}
+  void operator()() const { call_(obj_); }
+
+ private:
+  void* obj_;
+  void (*call_)(void*);
+};
+
 /// The estimator's worker threads: a TBB task arena of Options::num_threads (opaque, so TBB
 /// stays out of the headers). Parallel loops run inside execute() use at most threads().
 class WorkerArena {
@@ -204,10 +220,10 @@ class WorkerArena {
   WorkerArena(const WorkerArena&) = delete;
   WorkerArena& operator=(const WorkerArena&) = delete;
   int threads() const { return threads_; }
-  void execute(const std::function<void()>& f);
+  void execute(TaskRef f);
   /// background and foreground at the same time when threads() > 1 (else background first),
   /// returning once both are done; an exception from either is rethrown after both finished.
-  void run_pair(const std::function<void()>& background, const std::function<void()>& foreground);
+  void run_pair(TaskRef background, TaskRef foreground);
 
  private:
   struct Impl;
@@ -215,6 +231,11 @@ class WorkerArena {
   std::unique_ptr<Impl> impl_;
 };
 
+/// The spline's pose sampled on a regular grid over [t0, t1] and interpolated in between
+/// (translation linearly, rotation to first order along the geodesic of each interval):
+/// transforms thousands of LiDAR points with a few dozen spline evaluations. With a 2 ms step
+/// the interpolation error is ~step^2/8 |a| + (step |omega|)^2 / 2 * |x|, micrometres at
+/// walking speed (tests/estimator/test_window_steps.cpp). Times outside [t0, t1] clamp.
 class PoseTable {
  public:
   PoseTable() = default;  ///< empty: reset() before world()

@@ -83,7 +83,8 @@ struct Degeneracy {
   Eigen::Vector3d lambda = Eigen::Vector3d::Zero();  ///< eigenvalues, l1 >= l2 >= l3
   Eigen::Matrix3d V = Eigen::Matrix3d::Identity();   ///< column k: eigenvector of lambda(k)
   int d = 0;                                        ///< number of weak axes, 0..2
-  Eigen::Matrix<double, 3, Eigen::Dynamic> U_d;     ///< 3 x d weak subspace (LiDAR frame)
+  /// 3 x d weak subspace (LiDAR frame); at most 3 columns, held inline (no heap allocation)
+  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3> U_d;
   double sphericity = 0.0;  ///< S = (l1 l2 l3)^(1/3) / ((l1+l2+l3)/3), in [0, 1]
   double gamma_raw = 1.0;   ///< 1 / max(S, floor)
 };

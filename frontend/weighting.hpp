@@ -37,7 +37,7 @@ struct RadarWeights {
   bool lidar_valid = false;
   int d = 0;
   Eigen::Vector3d lambda = Eigen::Vector3d::Zero();
-  Eigen::Matrix<double, 3, Eigen::Dynamic> U_d;
+  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3> U_d;  ///< inline storage, as Degeneracy::U_d
   double sphericity = 0.0;
   double gamma_raw = 1.0;
 

@@ -1,8 +1,10 @@
 // Heap allocations of a steady-state window: the estimator keeps its per-window working
 // memory (problems, prior, deskew tables, radar and LiDAR lists) across windows, so a window
-// makes only a few dozen allocations (the profile reports the exact count, bench/README.md).
-// This guards against a regression to one allocation per residual, point or detection. Its
-// own executable: it replaces the global allocator (tests/support/alloc_hooks.hpp), which the
+// makes only a few allocations (the profile reports the exact count, bench/README.md). This
+// guards against a regression to one allocation per residual, point or detection, and, once
+// the start-up checks have concluded, to allocations per window at all beyond the result
+// process() returns and Eigen's eigen-solver workspaces in the marginalisation. Its own
+// executable: it replaces the global allocator (tests/support/alloc_hooks.hpp), which the
 // sanitizers' allocator forbids, so it is not built with TRAIL_SANITIZE.
 #include <catch2/catch.hpp>
 
@@ -22,6 +24,7 @@ namespace {
 
 struct Counts {
   std::vector<double> per_window;  ///< allocations of each steady-state window's process() call
+  std::vector<double> news;        ///< of which through operator new
   std::size_t windows = 0, failed = 0;
 };
 
@@ -58,15 +61,16 @@ Counts stream(int threads, double duration_s, int skip) {
       if (e.kind == 0) est.add_imu(ch.imu[e.i]);
       else if (e.kind == 1) est.add_radar(std::move(ch.radar[e.i]));
       else est.add_lidar(std::move(ch.scan));
-      const std::uint64_t before = alloc_hooks::totals().all();
+      const alloc_hooks::Totals before = alloc_hooks::totals();
       const auto out = est.process();
-      const std::uint64_t after = alloc_hooks::totals().all();
+      const alloc_hooks::Totals after = alloc_hooks::totals();
       for (const auto& r : out) {
         if (!r.has_pose || r.diag.status == "startup") continue;
         if (r.diag.status == "failed") ++c.failed;
         if (++seen <= skip) continue;
         ++c.windows;
-        c.per_window.push_back(double(after - before));
+        c.per_window.push_back(double(after.all() - before.all()));
+        c.news.push_back(double(after.news - before.news));
       }
     }
   }
@@ -94,5 +98,26 @@ TEST_CASE("A steady-state window allocates a few dozen times, not per residual",
     CHECK(med <= 45.0);
     CHECK(worst <= 150.0);
     WARN(threads << " thread(s): allocations per window median " << med << ", max " << worst);
+  }
+}
+
+TEST_CASE("Once the start-up checks are done, a window allocates only its result and Eigen's workspaces",
+          "[estimator][alloc]") {
+  // From 6 s on (the Doppler sign and radar alignment checks have concluded; the longer
+  // checks, such as the radar time offset's 300 frames, only append to kept lists): measured
+  // a median of 4 (1 operator new: the vector process() returns; 2 in the marginalisation's
+  // eigen-solvers, Eigen's Householder workspace) and at most 25 (a grown map or spline).
+  // Before the window's stage callables, IMU propagation states, residual time order and
+  // weak-subspace matrix were kept or held inline, the median was ~20.
+  for (const int threads : {1, 2}) {
+    const Counts c = stream(threads, 14.0, 60);
+    REQUIRE(c.windows >= 60);
+    CHECK(c.failed == 0);
+    const double worst = *std::max_element(c.per_window.begin(), c.per_window.end());
+    INFO(threads << " thread(s): " << c.windows << " windows, allocations per window median " << median(c.per_window)
+                 << " (operator new " << median(c.news) << "), max " << worst);
+    CHECK(median(c.per_window) <= 5.0);
+    CHECK(median(c.news) <= 1.0);
+    CHECK(worst <= 40.0);
   }
 }
