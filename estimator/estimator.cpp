@@ -94,10 +94,19 @@ InputStatus Estimator::add_lidar(sensors::LidarScan scan) {
   return {};
 }
 
-std::vector<ScanResult> Estimator::process() { return impl_->process(false); }
+std::vector<ScanResult> Estimator::process() {
+  std::vector<ScanResult> out;
+  impl_->process(false, &out);
+  return out;
+}
+void Estimator::process(std::vector<ScanResult>* results) {
+  results->clear();
+  impl_->process(false, results);
+}
 std::vector<ScanResult> Estimator::finish() {
   auto& I = *impl_;
-  std::vector<ScanResult> out = I.process(true);
+  std::vector<ScanResult> out;
+  I.process(true, &out);
   // Frames past the last window end can no longer be used: account for them.
   I.counters.radar_frames_unused += std::int64_t(I.radar.size());
   I.radar.clear();
@@ -207,8 +216,8 @@ const std::vector<std::string>& Estimator::notes() const { return impl_->notes; 
 // ------------------------------------------------------------------------------------
 // Scheduling
 
-std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
-  std::vector<ScanResult> out;
+void Estimator::Impl::process(bool at_end, std::vector<ScanResult>* out_results) {
+  std::vector<ScanResult>& out = *out_results;
   const bool rio = opt.mode == Mode::kRio;
   while (true) {
     double t_b;
@@ -268,7 +277,6 @@ std::vector<ScanResult> Estimator::Impl::process(bool at_end) {
                   scans.size(), scans.front().t_end, imu_at);
     notes.push_back(buf);
   }
-  return out;
 }
 
 void Estimator::Impl::prune(double t_keep) {

@@ -562,7 +562,8 @@ struct Estimator::Impl {
   }
 
   // ---------------------------------------------------------------------------------
-  std::vector<ScanResult> process(bool at_end);
+  /// Appends the results of every window whose data are complete to *out.
+  void process(bool at_end, std::vector<ScanResult>* out);
   ScanResult startup(double t0, double t_b, const sensors::LidarScan* scan);
   ScanResult run_window(double t_a, double t_b, const sensors::LidarScan* scan, bool first,
                         ScanDiagnostics diag);

@@ -207,6 +207,8 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
   std::uint64_t period_start = alloc_hooks::totals().all();
   std::vector<std::uint64_t> c0(n_groups);  // group counts before each call (allocated here, not in it)
   const long skip = 30;  // windows after the first pose before "steady state"
+  std::vector<estimator::ScanResult> out;
+  out.reserve(4);
   while (sim->next(&ch)) {
     std::vector<Ev> ev;
     for (std::size_t i = 0; i < ch.imu.size(); ++i) ev.push_back({ch.imu[i].t, 0, i});
@@ -216,6 +218,8 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
       return x.t < y.t || (x.t == y.t && x.kind < y.kind);
     });
     for (const auto& e : ev) {
+      // Results into a vector kept across calls (Estimator::process(std::vector*)), as an
+      // embedder that wants no allocation per window does.
       for (std::size_t g = 0; g < n_groups; ++g) c0[g] = groups[g].count;
       const alloc_hooks::Totals before = alloc_hooks::totals();
       if (count && windows_seen >= skip) set_alloc_tracing(true);
@@ -223,7 +227,7 @@ StreamResult run_stream(const ProfileArgs& a, bool count) {
       if (e.kind == 0) est.add_imu(ch.imu[e.i]);
       else if (e.kind == 1) est.add_radar(std::move(ch.radar[e.i]));
       else est.add_lidar(std::move(ch.scan));
-      auto out = est.process();
+      est.process(&out);
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       set_alloc_tracing(false);
       const alloc_hooks::Totals after = alloc_hooks::totals();

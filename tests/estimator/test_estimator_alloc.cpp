@@ -30,7 +30,7 @@ struct Counts {
 
 /// Streams a simulated tunnel event by event (time order) into one Estimator; counts the
 /// allocations of every process() call that returns a post-start-up pose, after `skip`.
-Counts stream(int threads, double duration_s, int skip) {
+Counts stream(int threads, double duration_s, int skip, bool kept_results = false) {
   sensors::Scene scene;
   std::string err;
   REQUIRE(sensors::load_scene("tunnel", &scene, &err));
@@ -51,6 +51,8 @@ Counts stream(int threads, double duration_s, int skip) {
     std::size_t i;
   };
   std::vector<Ev> ev;
+  std::vector<estimator::ScanResult> out;
+  out.reserve(4);
   while (sim.next(&ch)) {
     ev.clear();
     for (std::size_t i = 0; i < ch.imu.size(); ++i) ev.push_back({ch.imu[i].t, 0, i});
@@ -62,7 +64,10 @@ Counts stream(int threads, double duration_s, int skip) {
       else if (e.kind == 1) est.add_radar(std::move(ch.radar[e.i]));
       else est.add_lidar(std::move(ch.scan));
       const alloc_hooks::Totals before = alloc_hooks::totals();
-      const auto out = est.process();
+      if (kept_results)
+        est.process(&out);  // the vector kept across calls
+      else
+        out = est.process();
       const alloc_hooks::Totals after = alloc_hooks::totals();
       for (const auto& r : out) {
         if (!r.has_pose || r.diag.status == "startup") continue;
@@ -101,23 +106,28 @@ TEST_CASE("A steady-state window allocates a few dozen times, not per residual",
   }
 }
 
-TEST_CASE("Once the start-up checks are done, a window allocates only its result and Eigen's workspaces",
+TEST_CASE("Once the start-up checks are done, a window allocates only the marginalisation's Eigen buffers",
           "[estimator][alloc]") {
   // From 6 s on (the Doppler sign and radar alignment checks have concluded; the longer
-  // checks, such as the radar time offset's 300 frames, only append to kept lists): measured
-  // a median of 4 (1 operator new: the vector process() returns; 2 in the marginalisation's
-  // eigen-solvers, Eigen's Householder workspace) and at most 25 (a grown map or spline).
-  // Before the window's stage callables, IMU propagation states, residual time order and
-  // weak-subspace matrix were kept or held inline, the median was ~20.
-  for (const int threads : {1, 2}) {
-    const Counts c = stream(threads, 14.0, 60);
-    REQUIRE(c.windows >= 60);
-    CHECK(c.failed == 0);
-    const double worst = *std::max_element(c.per_window.begin(), c.per_window.end());
-    INFO(threads << " thread(s): " << c.windows << " windows, allocations per window median " << median(c.per_window)
-                 << " (operator new " << median(c.news) << "), max " << worst);
-    CHECK(median(c.per_window) <= 5.0);
-    CHECK(median(c.news) <= 1.0);
-    CHECK(worst <= 40.0);
-  }
+  // checks, such as the radar time offset's 300 frames, only append to kept lists). With the
+  // results returned by value, one operator new per window is that vector; with a kept one
+  // (process(std::vector*)) none. The rest is the marginalisation's Eigen (malloc): its two
+  // eigen-solvers' Householder workspace in every window, and its matrices in the ~40 % of
+  // windows whose kept / removed dimensions differ from the window before. Measured: median
+  // 4 / 3 (returned / kept), at most 25 (a grown map or spline). Before the window's stage
+  // callables, IMU propagation states, residual time order and weak-subspace matrix were kept
+  // or held inline, the median was ~20.
+  for (const int threads : {1, 2})
+    for (const bool kept : {false, true}) {
+      const Counts c = stream(threads, 14.0, 60, kept);
+      REQUIRE(c.windows >= 60);
+      CHECK(c.failed == 0);
+      const double worst = *std::max_element(c.per_window.begin(), c.per_window.end());
+      INFO(threads << " thread(s), results " << (kept ? "kept" : "returned") << ": " << c.windows
+                   << " windows, allocations per window median " << median(c.per_window) << " (operator new "
+                   << median(c.news) << "), max " << worst);
+      CHECK(median(c.per_window) <= (kept ? 3.0 : 4.0));
+      CHECK(median(c.news) == (kept ? 0.0 : 1.0));
+      CHECK(worst <= 40.0);
+    }
 }
