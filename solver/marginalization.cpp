@@ -1,6 +1,7 @@
 #include "solver/marginalization.hpp"
 
 #include "solver/grow.hpp"
+#include "solver/per_dimension.hpp"
 
 #include <optional>
 
@@ -110,8 +111,6 @@ int PriorFactor::index_of(const void* data) const {
 struct Marginalizer::Impl {
   std::vector<char> removed, kept;
   std::vector<int> used, col, keep;
-  Eigen::MatrixXd H, Hmm_inv, VD, Hkm, HkmHinv, Hs;
-  Eigen::VectorXd g, linv, Hinv_gm, bs;
   std::vector<double> r, J, JtJ_buf, Jtr_buf;
   std::vector<PriorFactor::KeptBlock> kept_blocks;
   // Consecutive one-dimensional residuals on one block list (LiDAR points of one segment):
@@ -119,7 +118,14 @@ struct Marginalizer::Impl {
   std::optional<BlockSpan> run_blocks;  // a view into the problem's block list
   int run_cols = 0;
   std::vector<double> run_J, run_WJ, run_r;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es_removed, es_schur;
+  // The matrices sized by the removed and kept dimensions, one set per recent (nm, nk): a
+  // sliding window's dimensions alternate, and an Eigen matrix reallocates on every change.
+  struct DimBuffers {
+    Eigen::MatrixXd H, Hmm_inv, VD, Hkm, HkmHinv, Hs;
+    Eigen::VectorXd g, linv, Hinv_gm, bs;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es_removed, es_schur;
+  };
+  detail::PerDimension<DimBuffers> by_dims;
 };
 
 Marginalizer::Marginalizer() : impl_(std::make_unique<Impl>()) {}
@@ -190,8 +196,10 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   res.num_removed_dof = nm;
   res.num_kept_dof = nk;
 
-  Eigen::MatrixXd& H = I.H;
-  Eigen::VectorXd& g = I.g;
+  // (nm, nk) as one key; windows are far below 32768 removed dimensions.
+  Impl::DimBuffers& B = I.by_dims.get(nm < 32768 && nk < 65536 ? nm * 65536 + nk : -1);
+  Eigen::MatrixXd& H = B.H;
+  Eigen::VectorXd& g = B.g;
   H.setZero(n, n);
   g.setZero(n);
   using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -298,25 +306,25 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   };
   // Schur complement with a pseudo-inverse of H_mm (guards a rank-deficient removed part):
   // H* = H_kk - H_km H_mm^+ H_mk, b* = g_k - H_km H_mm^+ g_m, each product into kept memory.
-  Eigen::MatrixXd& Hs = I.Hs;
-  Eigen::VectorXd& bs = I.bs;
+  Eigen::MatrixXd& Hs = B.Hs;
+  Eigen::VectorXd& bs = B.bs;
   Hs = H.bottomRightCorner(nk, nk);
   bs = g.tail(nk);
   if (nm > 0) {
-    I.es_removed.compute(H.topLeftCorner(nm, nm));
-    if (I.es_removed.info() != Eigen::Success) return fail("eigen-decomposition of the removed block failed");
-    const Eigen::VectorXd& l = I.es_removed.eigenvalues();
-    const Eigen::MatrixXd& V = I.es_removed.eigenvectors();
+    B.es_removed.compute(H.topLeftCorner(nm, nm));
+    if (B.es_removed.info() != Eigen::Success) return fail("eigen-decomposition of the removed block failed");
+    const Eigen::VectorXd& l = B.es_removed.eigenvalues();
+    const Eigen::MatrixXd& V = B.es_removed.eigenvectors();
     const double lmax = std::max(0.0, l.maxCoeff());
-    I.linv.resize(nm);
-    for (int i = 0; i < nm; ++i) I.linv(i) = l(i) > options.eigenvalue_epsilon * lmax ? 1.0 / l(i) : 0.0;
-    I.VD.noalias() = V * I.linv.asDiagonal();
-    I.Hmm_inv.noalias() = I.VD * V.transpose();
-    I.Hkm = H.bottomLeftCorner(nk, nm);
-    I.HkmHinv.noalias() = I.Hkm * I.Hmm_inv;
-    Hs.noalias() -= I.HkmHinv * I.Hkm.transpose();
-    I.Hinv_gm.noalias() = I.Hmm_inv * g.head(nm);
-    bs.noalias() -= I.Hkm * I.Hinv_gm;
+    B.linv.resize(nm);
+    for (int i = 0; i < nm; ++i) B.linv(i) = l(i) > options.eigenvalue_epsilon * lmax ? 1.0 / l(i) : 0.0;
+    B.VD.noalias() = V * B.linv.asDiagonal();
+    B.Hmm_inv.noalias() = B.VD * V.transpose();
+    B.Hkm = H.bottomLeftCorner(nk, nm);
+    B.HkmHinv.noalias() = B.Hkm * B.Hmm_inv;
+    Hs.noalias() -= B.HkmHinv * B.Hkm.transpose();
+    B.Hinv_gm.noalias() = B.Hmm_inv * g.head(nm);
+    bs.noalias() -= B.Hkm * B.Hinv_gm;
   }
   // Symmetrise: the eigen-solver reads the lower triangle, 0.5 (H*_ij + H*_ji) there.
   for (int j = 0; j < nk; ++j)
@@ -328,10 +336,10 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
     res.message = "no kept blocks";
     return;
   }
-  I.es_schur.compute(Hs);
-  if (I.es_schur.info() != Eigen::Success) return fail("eigen-decomposition of the Schur complement failed");
-  const Eigen::VectorXd& l = I.es_schur.eigenvalues();
-  const Eigen::MatrixXd& V = I.es_schur.eigenvectors();
+  B.es_schur.compute(Hs);
+  if (B.es_schur.info() != Eigen::Success) return fail("eigen-decomposition of the Schur complement failed");
+  const Eigen::VectorXd& l = B.es_schur.eigenvalues();
+  const Eigen::MatrixXd& V = B.es_schur.eigenvectors();
   const double lmax = std::max(0.0, l.maxCoeff());
   I.keep.clear();
   for (int i = 0; i < nk; ++i)

@@ -106,17 +106,17 @@ TEST_CASE("A steady-state window allocates a few dozen times, not per residual",
   }
 }
 
-TEST_CASE("Once the start-up checks are done, a window allocates only the marginalisation's Eigen buffers",
+TEST_CASE("Once the start-up checks are done, a window allocates only Eigen's eigen-solver workspaces",
           "[estimator][alloc]") {
   // From 6 s on (the Doppler sign and radar alignment checks have concluded; the longer
   // checks, such as the radar time offset's 300 frames, only append to kept lists). With the
   // results returned by value, one operator new per window is that vector; with a kept one
-  // (process(std::vector*)) none. The rest is the marginalisation's Eigen (malloc): its two
-  // eigen-solvers' Householder workspace in every window, and its matrices in the ~40 % of
-  // windows whose kept / removed dimensions differ from the window before. Measured: median
-  // 4 / 3 (returned / kept), at most 25 (a grown map or spline). Before the window's stage
-  // callables, IMU propagation states, residual time order and weak-subspace matrix were kept
-  // or held inline, the median was ~20.
+  // (process(std::vector*)) none. The rest is the marginalisation's two eigen-solvers
+  // (malloc: Eigen's Householder workspace, every call). Measured: median 3 / 2 (returned /
+  // kept), at most 9-10 (a grown map or spline; 24-25 while the marginalisation's matrices
+  // were one set for every (removed, kept) dimension pair, which alternate). Before the
+  // window's stage callables, IMU propagation states, residual time order and weak-subspace
+  // matrix were kept or held inline, the median was ~20.
   for (const int threads : {1, 2})
     for (const bool kept : {false, true}) {
       const Counts c = stream(threads, 14.0, 60, kept);
@@ -126,8 +126,8 @@ TEST_CASE("Once the start-up checks are done, a window allocates only the margin
       INFO(threads << " thread(s), results " << (kept ? "kept" : "returned") << ": " << c.windows
                    << " windows, allocations per window median " << median(c.per_window) << " (operator new "
                    << median(c.news) << "), max " << worst);
-      CHECK(median(c.per_window) <= (kept ? 3.0 : 4.0));
+      CHECK(median(c.per_window) <= (kept ? 2.0 : 3.0));
       CHECK(median(c.news) == (kept ? 0.0 : 1.0));
-      CHECK(worst <= 40.0);
+      CHECK(worst <= 20.0);
     }
 }
