@@ -142,8 +142,8 @@ class Estimator {
   /// Processes every window whose data are complete; returns their results in order.
   std::vector<ScanResult> process();
   /// The same into *results (cleared first): with the vector kept across calls, a
-  /// steady-state window allocates only Eigen's workspace in the marginalisation's two
-  /// eigen-solvers (tests/estimator/test_estimator_alloc.cpp).
+  /// steady-state window makes no heap allocation in the median
+  /// (tests/estimator/test_estimator_alloc.cpp).
   void process(std::vector<ScanResult>* results);
   /// Processes what is left at the end of a recording (windows covered by IMU data).
   std::vector<ScanResult> finish();

@@ -52,6 +52,50 @@ bool PriorFactor::evaluate(double* residual, double* jacobian) const {
 }
 
 namespace {
+/// The eigen-decomposition of a symmetric matrix (read from its lower triangle) with every
+/// buffer kept across calls: Eigen 3.4's SelfAdjointEigenSolver::compute allocates the
+/// workspace of its Householder reflections on every call. Below kMaxKeptDim dimensions (a
+/// window's marginalisation) the same steps as compute() run on kept buffers: scale by the
+/// largest entry, tridiagonalise, QR iterations on the tridiagonal matrix, then the
+/// reflections applied to its eigenvectors with a kept workspace. From kMaxKeptDim on Eigen
+/// applies the reflections blockwise, which allocates more than compute() does, so compute()
+/// serves there.
+class SymmetricEigen {
+ public:
+  static constexpr Eigen::Index kMaxKeptDim = 48;  ///< Eigen's Householder BlockSize
+
+  bool compute(const Eigen::Ref<const Eigen::MatrixXd>& A) {
+    if (A.rows() >= kMaxKeptDim) {
+      es_.compute(A);
+      if (es_.info() != Eigen::Success) return false;
+      values_ = es_.eigenvalues();
+      vectors_ = es_.eigenvectors();
+      return true;
+    }
+    double scale = A.cwiseAbs().maxCoeff();
+    if (!(scale > 0.0)) scale = 1.0;
+    scaled_ = A / scale;
+    tri_.compute(scaled_);
+    diag_ = tri_.diagonal();
+    subdiag_ = tri_.subDiagonal();
+    es_.computeFromTridiagonal(diag_, subdiag_, Eigen::ComputeEigenvectors);
+    if (es_.info() != Eigen::Success) return false;
+    vectors_ = es_.eigenvectors();
+    tri_.matrixQ().applyThisOnTheLeft(vectors_, workspace_);  // vectors_ <- Q vectors_
+    values_ = scale * es_.eigenvalues();
+    return true;
+  }
+  const Eigen::VectorXd& eigenvalues() const { return values_; }  ///< ascending
+  const Eigen::MatrixXd& eigenvectors() const { return vectors_; }
+
+ private:
+  Eigen::MatrixXd scaled_, vectors_;
+  Eigen::Tridiagonalization<Eigen::MatrixXd> tri_;
+  Eigen::VectorXd diag_, subdiag_, values_;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es_;
+  Eigen::Matrix<double, 1, Eigen::Dynamic> workspace_;
+};
+
 /// A prior evaluated through a pointer (PriorFactor::add_view_to).
 class PriorView final : public ResidualBlock {
  public:
@@ -123,7 +167,7 @@ struct Marginalizer::Impl {
   struct DimBuffers {
     Eigen::MatrixXd H, Hmm_inv, VD, Hkm, HkmHinv, Hs;
     Eigen::VectorXd g, linv, Hinv_gm, bs;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es_removed, es_schur;
+    SymmetricEigen es_removed, es_schur;
   };
   detail::PerDimension<DimBuffers> by_dims;
 };
@@ -311,8 +355,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
   Hs = H.bottomRightCorner(nk, nk);
   bs = g.tail(nk);
   if (nm > 0) {
-    B.es_removed.compute(H.topLeftCorner(nm, nm));
-    if (B.es_removed.info() != Eigen::Success) return fail("eigen-decomposition of the removed block failed");
+    if (!B.es_removed.compute(H.topLeftCorner(nm, nm))) return fail("eigen-decomposition of the removed block failed");
     const Eigen::VectorXd& l = B.es_removed.eigenvalues();
     const Eigen::MatrixXd& V = B.es_removed.eigenvectors();
     const double lmax = std::max(0.0, l.maxCoeff());
@@ -336,8 +379,7 @@ void Marginalizer::run(const Problem& problem, const std::vector<BlockId>& remov
     res.message = "no kept blocks";
     return;
   }
-  B.es_schur.compute(Hs);
-  if (B.es_schur.info() != Eigen::Success) return fail("eigen-decomposition of the Schur complement failed");
+  if (!B.es_schur.compute(Hs)) return fail("eigen-decomposition of the Schur complement failed");
   const Eigen::VectorXd& l = B.es_schur.eigenvalues();
   const Eigen::MatrixXd& V = B.es_schur.eigenvectors();
   const double lmax = std::max(0.0, l.maxCoeff());

@@ -106,17 +106,17 @@ TEST_CASE("A steady-state window allocates a few dozen times, not per residual",
   }
 }
 
-TEST_CASE("Once the start-up checks are done, a window allocates only Eigen's eigen-solver workspaces",
+TEST_CASE("Once the start-up checks are done, a window with a kept result vector allocates nothing",
           "[estimator][alloc]") {
   // From 6 s on (the Doppler sign and radar alignment checks have concluded; the longer
   // checks, such as the radar time offset's 300 frames, only append to kept lists). With the
   // results returned by value, one operator new per window is that vector; with a kept one
-  // (process(std::vector*)) none. The rest is the marginalisation's two eigen-solvers
-  // (malloc: Eigen's Householder workspace, every call). Measured: median 3 / 2 (returned /
-  // kept), at most 9-10 (a grown map or spline; 24-25 while the marginalisation's matrices
-  // were one set for every (removed, kept) dimension pair, which alternate). Before the
-  // window's stage callables, IMU propagation states, residual time order and weak-subspace
-  // matrix were kept or held inline, the median was ~20.
+  // (process(std::vector*)) none at all. Measured: median 1 / 0 (returned / kept), at most 7-8
+  // (a grown map or spline). Before: the marginalisation's eigen-solvers allocated Eigen's
+  // Householder workspace on every call (2 per window) and its matrices whenever the
+  // window's (removed, kept) dimensions alternated (max 24-25); before the window's stage
+  // callables, IMU propagation states, residual time order and weak-subspace matrix were kept
+  // or held inline, the median was ~20.
   for (const int threads : {1, 2})
     for (const bool kept : {false, true}) {
       const Counts c = stream(threads, 14.0, 60, kept);
@@ -126,7 +126,7 @@ TEST_CASE("Once the start-up checks are done, a window allocates only Eigen's ei
       INFO(threads << " thread(s), results " << (kept ? "kept" : "returned") << ": " << c.windows
                    << " windows, allocations per window median " << median(c.per_window) << " (operator new "
                    << median(c.news) << "), max " << worst);
-      CHECK(median(c.per_window) <= (kept ? 2.0 : 3.0));
+      CHECK(median(c.per_window) == (kept ? 0.0 : 1.0));
       CHECK(median(c.news) == (kept ? 0.0 : 1.0));
       CHECK(worst <= 20.0);
     }

@@ -394,12 +394,14 @@ TEST_CASE("Steady-state solve makes no heap allocation (serial, dense)", "[solve
     }
 }
 
-TEST_CASE("A reused Marginalizer allocates only Eigen's eigen-solver workspace once the sizes repeat",
+TEST_CASE("A reused Marginalizer allocates only Eigen's workspace, from 48 dimensions, once the sizes repeat",
           "[solver][alloc]") {
   // The estimator marginalises every window with one Marginalizer into one PriorFactor; the
   // second marginalisation of an identically built problem reuses all of their memory. What
-  // is left: each of the two SelfAdjointEigenSolver::compute calls (H_mm, then the Schur
-  // complement) allocates its Householder workspace inside Eigen.
+  // is left: the Schur complement keeps 57 dimensions here, and from 48 on its decomposition
+  // is Eigen's SelfAdjointEigenSolver::compute, which allocates its Householder workspace
+  // (1 allocation). Below 48, as H_mm's 12 here and both of a window's, the marginalisation
+  // decomposes on kept buffers and allocates nothing (tests/estimator/test_estimator_alloc.cpp).
   const Scenario s = make_scenario(9);
   Marginalizer marginalizer;
   PriorFactor prior;
@@ -416,7 +418,7 @@ TEST_CASE("A reused Marginalizer allocates only Eigen's eigen-solver workspace o
   }
   INFO("allocations per call: " << counts[0].mallocs << ", " << counts[1].mallocs << ", " << counts[2].mallocs);
   CHECK(counts[0].mallocs > 2);  // the counter sees the first call's buffers
-  CHECK(counts[1].mallocs <= 2);
+  CHECK(counts[1].mallocs <= 1);
   CHECK(counts[2].mallocs == counts[1].mallocs);
   CHECK(counts[1].news == 0);
 }
