@@ -52,8 +52,8 @@ bool PriorFactor::evaluate(double* residual, double* jacobian) const {
 }
 
 namespace {
-/// The eigen-decomposition of a symmetric matrix (read from its lower triangle) with every
-/// buffer kept across calls: Eigen 3.4's SelfAdjointEigenSolver::compute allocates the
+/// The eigen-decomposition of a symmetric matrix (the decompositions read its lower
+/// triangle; the scale is its largest entry) with every buffer kept across calls: Eigen 3.4's SelfAdjointEigenSolver::compute allocates the
 /// workspace of its Householder reflections on every call. Below kMaxKeptDim dimensions (a
 /// window's marginalisation) the same steps as compute() run on kept buffers: scale by the
 /// largest entry, tridiagonalise, QR iterations on the tridiagonal matrix, then the

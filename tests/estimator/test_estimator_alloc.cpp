@@ -2,8 +2,8 @@
 // memory (problems, prior, deskew tables, radar and LiDAR lists) across windows, so a window
 // makes only a few allocations (the profile reports the exact count, bench/README.md). This
 // guards against a regression to one allocation per residual, point or detection, and, once
-// the start-up checks have concluded, to allocations per window at all beyond the result
-// process() returns and Eigen's eigen-solver workspaces in the marginalisation. Its own
+// the start-up checks have concluded, to any allocation in the median window beyond the
+// vector process() returns (none with a vector kept across calls). Its own
 // executable: it replaces the global allocator (tests/support/alloc_hooks.hpp), which the
 // sanitizers' allocator forbids, so it is not built with TRAIL_SANITIZE.
 #include <catch2/catch.hpp>
